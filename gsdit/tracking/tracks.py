@@ -35,7 +35,8 @@ class Tracks:
             raise InputError(f"tracks xy must be [T,H,W,2], got {self.xy.shape}")
         if self.depth.shape != self.xy.shape[:3] or self.visible.shape != self.xy.shape[:3]:
             raise InputError(
-                f"tracks depth {self.depth.shape} and visible {self.visible.shape} must be {self.xy.shape[:3]}"
+                f"tracks depth {self.depth.shape} and visible {self.visible.shape} must be "
+                f"{self.xy.shape[:3]}"
             )
         T = self.xy.shape[0]
         if not 0 <= int(self.query_frame) < T:

@@ -1,0 +1,188 @@
+"""Building pseudo 4D Gaussian fields: from per-frame depth, from dense tracks, from one posed frame.
+
+Every builder places one Gaussian per source pixel, with the colour of that pixel, a constant opacity
+and a constant isotropic scale chosen so that the Gaussian covers about one source pixel:
+
+    s_n = scale_px · z_n / f        (f = the mean focal length of K, z_n a representative depth)
+
+``scale_px`` is the standard deviation in source pixels (default 0.6: with the rasterizer's 0.3 px²
+dilation a fronto-parallel surface seen from the source camera is covered without holes or blur).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gsdit.errors import InputError
+from gsdit.field.field import PseudoGaussianField
+from gsdit.tracking.tracks import Tracks
+
+__all__ = ["pixel_grid", "unproject", "from_depth", "from_tracks", "from_reference_frame", "DEFAULT_SCALE_PX"]
+
+DEFAULT_SCALE_PX = 0.6
+
+
+def pixel_grid(height: int, width: int) -> np.ndarray:  # [H, W, 2]
+    """Continuous coordinates (x, y) of the pixel centres: (j + 0.5, i + 0.5)."""
+    ys, xs = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
+    return np.stack([xs, ys], axis=-1).astype(np.float64)
+
+
+def unproject(
+    xy: np.ndarray,  # [..., 2] continuous image coordinates
+    depth: np.ndarray,  # [...] z in metres
+    K: np.ndarray,  # [3, 3]
+) -> np.ndarray:  # [..., 3] camera coordinates
+    """X = z · K⁻¹ [x, y, 1]ᵀ."""
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    x = (xy[..., 0] - cx) / fx * depth
+    y = (xy[..., 1] - cy) / fy * depth
+    return np.stack([x, y, depth], axis=-1)
+
+
+def _valid(depth: np.ndarray) -> np.ndarray:
+    return np.isfinite(depth) & (depth > 0)
+
+
+def _check_frames(frames: np.ndarray, depth: np.ndarray) -> None:
+    if frames.ndim != 4 or frames.shape[-1] != 3:
+        raise InputError(f"frames must be [T,H,W,3], got {frames.shape}")
+    if depth.shape != frames.shape[:3]:
+        raise InputError(f"depth has shape {depth.shape}, the frames are {frames.shape[:3]}")
+
+
+def _colors(frames: np.ndarray) -> np.ndarray:
+    if frames.dtype == np.uint8:
+        return frames.astype(np.float32) / 255.0
+    return np.clip(frames.astype(np.float32), 0.0, 1.0)
+
+
+def _scales(z: np.ndarray, K: np.ndarray, scale_px: float) -> np.ndarray:
+    if not scale_px > 0:
+        raise InputError(f"scale_px must be positive, got {scale_px}")
+    f = 0.5 * (K[0, 0] + K[1, 1])
+    return (scale_px * z / f).astype(np.float32)
+
+
+def from_depth(
+    frames: np.ndarray,  # [T, H, W, 3] uint8 or float in [0, 1]
+    depth: np.ndarray,  # [T, H, W] metres
+    K: np.ndarray,  # [3, 3]
+    scale_px: float = DEFAULT_SCALE_PX,
+    opacity: float = 1.0,
+) -> PseudoGaussianField:
+    """Per-frame depth lifting: at time t, the Gaussians are frame t's pixels lifted with depth t.
+
+    Gaussian n is pixel n at every time (its colour changes with the frame); pixels without depth are
+    not alive. Its scale uses the pixel's median valid depth over time, so that it is constant.
+    """
+    depth = np.asarray(depth, dtype=np.float32)
+    _check_frames(frames, depth)
+    T, H, W = depth.shape
+    valid = _valid(depth)
+    if not valid.any():
+        raise InputError("depth has no valid (finite, positive) value")
+    z = np.where(valid, depth, 0.0)
+    positions = unproject(pixel_grid(H, W)[None], z, K).astype(np.float32).reshape(T, H * W, 3)
+    z_med = np.nanmedian(np.where(valid, depth, np.nan), axis=0)  # [H, W]
+    z_med = np.where(np.isfinite(z_med), z_med, np.nanmedian(depth[valid])).reshape(-1)
+    return PseudoGaussianField(
+        positions=positions,
+        colors=_colors(frames).reshape(T, H * W, 3),
+        scales=_scales(z_med, K, scale_px),
+        opacities=np.full(H * W, opacity, np.float32),
+        K=K,
+        image_size=(H, W),
+        source="depth",
+        alive=valid.reshape(T, H * W),
+    )
+
+
+def from_tracks(
+    tracks: Tracks,
+    frames: np.ndarray,  # [T, H, W, 3]: the query frame gives the colours
+    K: np.ndarray | None = None,  # [3, 3]; default: the tracks' own K
+    scale_px: float = DEFAULT_SCALE_PX,
+    opacity: float = 1.0,
+    keep_occluded: bool = True,
+) -> PseudoGaussianField:
+    """Track-based field: Gaussian n is query-frame pixel n, moved to its tracked 3D position at every t.
+
+    Occluded track points are kept by default: they are hidden behind the occluder from the source
+    camera, and a new camera that looks behind the occluder sees them (that is what tracks add over
+    per-frame depth). ``keep_occluded=False`` renders only what the source camera saw at each time.
+    Points without a finite positive depth are never alive.
+    """
+    T, H, W = tracks.shape
+    if frames.shape[:3] != (T, H, W) and frames.shape[1:3] != (H, W):
+        raise InputError(f"tracks are {T}x{H}x{W}, the frames are {frames.shape[:3]}")
+    q = tracks.query_frame
+    if K is None:
+        if tracks.K is None:
+            raise InputError("tracks carry no intrinsics: pass K")
+        Ks = tracks.K if tracks.K.ndim == 3 else np.broadcast_to(tracks.K, (T, 3, 3))
+    else:
+        Ks = np.broadcast_to(np.asarray(K, dtype=np.float64), (T, 3, 3))
+    valid = _valid(tracks.depth) & np.all(np.isfinite(tracks.xy), axis=-1)
+    if not keep_occluded:
+        valid &= tracks.visible
+    z = np.where(valid, tracks.depth, 0.0)
+    xy = np.where(valid[..., None], tracks.xy, 0.0)
+    positions = np.stack([unproject(xy[t], z[t], Ks[t]) for t in range(T)]).astype(np.float32)
+    z_q = tracks.depth[q].reshape(-1)
+    z_q = np.where(_valid(z_q), z_q, np.nanmedian(tracks.depth[valid]) if valid.any() else 1.0)
+    return PseudoGaussianField(
+        positions=positions.reshape(T, H * W, 3),
+        colors=_colors(frames[q]).reshape(H * W, 3),
+        scales=_scales(z_q, Ks[q], scale_px),
+        opacities=np.full(H * W, opacity, np.float32),
+        K=Ks[q],
+        image_size=(H, W),
+        source="tracks",
+        alive=valid.reshape(T, H * W),
+    )
+
+
+def from_reference_frame(
+    frames: np.ndarray,  # [T, H, W, 3]
+    depth: np.ndarray,  # [T, H, W] (only the reference frame's depth is used)
+    K: np.ndarray,  # [3, 3]
+    c2w: np.ndarray | None = None,  # [T, 4, 4] camera-to-world; None = a static camera
+    reference: int = 0,
+    scale_px: float = DEFAULT_SCALE_PX,
+    opacity: float = 1.0,
+) -> PseudoGaussianField:
+    """A static world: frame ``reference`` lifted once and expressed in every frame's camera.
+
+    For a static scene seen by a moving posed camera (RGB-D recordings), rendering this field into the
+    real camera of frame k is a novel-view synthesis of frame ``reference`` that frame k's image checks.
+    The field is a track field (Gaussian n is the same world point at every time).
+    """
+    T, H, W = frames.shape[:3]
+    if not 0 <= reference < T:
+        raise InputError(f"reference frame {reference} outside 0..{T - 1}")
+    d = np.asarray(depth[reference], dtype=np.float32)
+    if d.shape != (H, W):
+        raise InputError(f"depth frames are {d.shape}, the frames are {(H, W)}")
+    valid = _valid(d).reshape(-1)
+    if not valid.any():
+        raise InputError(f"depth of reference frame {reference} has no valid value")
+    X_ref = unproject(pixel_grid(H, W), np.where(_valid(d), d, 0.0), K).reshape(-1, 3)
+    if c2w is None:
+        rel = np.broadcast_to(np.eye(4), (T, 4, 4))
+    else:
+        c2w = np.asarray(c2w, dtype=np.float64)
+        if c2w.shape != (T, 4, 4):
+            raise InputError(f"c2w must be [{T},4,4], got {c2w.shape}")
+        rel = np.linalg.inv(c2w) @ c2w[reference]  # camera-ref → camera-t
+    positions = np.einsum("tij,nj->tni", rel[:, :3, :3], X_ref) + rel[:, None, :3, 3]
+    return PseudoGaussianField(
+        positions=positions.astype(np.float32),
+        colors=_colors(frames[reference]).reshape(H * W, 3),
+        scales=_scales(np.where(valid, d.reshape(-1), 1.0), K, scale_px),
+        opacities=np.full(H * W, opacity, np.float32),
+        K=K,
+        image_size=(H, W),
+        source="tracks",
+        alive=np.broadcast_to(valid, (T, H * W)).copy(),
+    )

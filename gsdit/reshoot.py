@@ -1,0 +1,157 @@
+"""Multi-camera shooting: one pseudo 4D Gaussian field rendered along many cameras, written to disk.
+
+Output folder layout (every file written atomically; the folder appears whole at the end):
+
+    OUT/input.mp4                  the (preprocessed) source clip
+    OUT/<camera>/guidance.mp4      the field rendered along the camera (GS-DiT's guidance video)
+    OUT/<camera>/mask.mp4          its coverage (white where the field covers the pixel)
+    OUT/<camera>/trajectory.json   the trajectory used (DESIGN.md schema)
+    OUT/contact_sheet.png          the input and every camera at the first, middle and last frame
+    OUT/cameras.png                the camera paths and frustums
+    OUT/summary.json               what was run: cameras, sizes, coverage, timings
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import shutil
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gsdit.errors import InputError
+from gsdit.field import PseudoGaussianField, render_field
+from gsdit.io.atomic import atomic_dir
+from gsdit.io.clip import Clip
+from gsdit.io.contact_sheet import save_contact_sheet
+
+__all__ = ["CameraResult", "ReshootResult", "reshoot", "camera_folder_name", "MANIFEST"]
+
+log = logging.getLogger(__name__)
+MANIFEST = "summary.json"
+
+
+@dataclass
+class CameraResult:
+    name: str
+    folder: Path
+    coverage: float  # mean alpha over all frames
+    seconds: float
+
+
+@dataclass
+class ReshootResult:
+    out_dir: Path
+    cameras: list[CameraResult] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def camera_folder_name(name: str, taken: set[str]) -> str:
+    base = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "camera"
+    folder, k = base, 2
+    while folder in taken:
+        folder, k = f"{base}-{k}", k + 1
+    taken.add(folder)
+    return folder
+
+
+def check_output_dir(out_dir: Path, overwrite: bool) -> None:
+    """Refuse to replace a folder that is not an earlier gsdit output unless ``overwrite``."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir} exists and is not a folder")
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / MANIFEST).exists() and not overwrite:
+        raise InputError(f"--out {out_dir} is a non-empty folder not written by gsdit (pass --overwrite)")
+
+
+def reshoot(
+    clip: Clip,
+    field: PseudoGaussianField,
+    trajectories: Sequence,  # [gsdit.camera.Trajectory]
+    out_dir: str | Path,
+    backend: str = "auto",
+    progress=None,  # a rich.progress.Progress, or None
+    overwrite: bool = False,
+    crf: int = 18,
+    extra_rows: Sequence[tuple[str, np.ndarray]] = (),
+) -> ReshootResult:
+    """Render ``field`` along every trajectory and write the output folder described above."""
+    from gsdit.camera import preview_trajectory, save_trajectory
+    from gsdit.io.video import write_video
+
+    out_dir = Path(out_dir)
+    check_output_dir(out_dir, overwrite)
+    t_start = time.perf_counter()
+    # 1. Validate every camera before any work, so bad input fails before minutes of rendering.
+    for traj in trajectories:
+        if len(traj) != clip.num_frames:
+            raise InputError(f"camera '{traj.name}' has {len(traj)} frames, the clip has {clip.num_frames}")
+        if traj.mode == "global" and clip.c2w is None:
+            raise InputError(f"camera '{traj.name}' is a global trajectory: the clip needs poses (--poses)")
+    result = ReshootResult(out_dir=out_dir)
+    rows: list[tuple[str, np.ndarray]] = [("input", clip.frames), *extra_rows]
+    summary_cams = []
+    with atomic_dir(out_dir) as tmp:
+        # 2. The source clip, for side-by-side viewing.
+        write_video(tmp / "input.mp4", clip.frames, clip.fps, crf=crf)
+        taken: set[str] = set()
+        # 3. One render per camera: guidance video, coverage mask, trajectory.
+        for traj in trajectories:
+            t0 = time.perf_counter()
+            folder = camera_folder_name(traj.name, taken)
+            task = None
+            if progress is not None:
+                task = progress.add_task(f"render {traj.name}", total=len(traj))
+            video = render_field(
+                field,
+                traj,
+                src_c2w=clip.c2w,
+                backend=backend,
+                on_frame=(lambda i, task=task: progress.advance(task)) if task is not None else None,
+            )
+            cam_dir = tmp / folder
+            cam_dir.mkdir()
+            write_video(cam_dir / "guidance.mp4", video.rgb_uint8(), clip.fps, crf=crf)
+            write_video(cam_dir / "mask.mp4", video.mask_uint8(), clip.fps, crf=crf)
+            save_trajectory(traj, cam_dir / "trajectory.json")
+            cov = float(video.alpha.mean())
+            secs = time.perf_counter() - t0
+            result.cameras.append(CameraResult(traj.name, out_dir / folder, cov, secs))
+            summary_cams.append(
+                {"name": traj.name, "folder": folder, "mode": traj.mode, "coverage": cov, "seconds": secs}
+            )
+            rows.append((traj.name, video.rgb_uint8()))
+            log.info("camera %s: coverage %.3f, %.1f s", traj.name, cov, secs)
+        # 4. What a person looks at first: the contact sheet and the camera paths.
+        save_contact_sheet(tmp / "contact_sheet.png", rows)
+        preview_trajectory(
+            list(trajectories),
+            tmp / "cameras.png",
+            K=clip.K,
+            width=clip.width,
+            height=clip.height,
+            src_c2w=clip.c2w,
+        )
+        result.seconds = time.perf_counter() - t_start
+        manifest = {
+            "tool": "gsdit",
+            "clip": {
+                "name": clip.name,
+                "frames": clip.num_frames,
+                "height": clip.height,
+                "width": clip.width,
+                "fps": clip.fps,
+                "K": clip.K.tolist(),
+            },
+            "field": {"source": field.source, "gaussians": field.num_gaussians},
+            "backend": backend,
+            "cameras": summary_cams,
+            "seconds": result.seconds,
+        }
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2))
+    shutil.rmtree(out_dir.with_name(f".{out_dir.name}.old"), ignore_errors=True)
+    return result
