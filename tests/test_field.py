@@ -27,7 +27,9 @@ def _frames(rng):
 
 
 def _project(P, K):
-    return np.stack([K[0, 0] * P[..., 0] / P[..., 2] + K[0, 2], K[1, 1] * P[..., 1] / P[..., 2] + K[1, 2]], -1)
+    return np.stack(
+        [K[0, 0] * P[..., 0] / P[..., 2] + K[0, 2], K[1, 1] * P[..., 1] / P[..., 2] + K[1, 2]], -1
+    )
 
 
 def test_from_depth_projects_back_to_pixel_centres():
@@ -132,7 +134,19 @@ def test_ply_export_uses_3dgs_attributes(tmp_path):
     n = export_ply(f, tmp_path / "t0.ply", t=0)
     assert n == H * W
     header = (tmp_path / "t0.ply").read_bytes().split(b"end_header")[0].decode()
-    for name in ["x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_2", "rot_0", "rot_3"]:
+    for name in [
+        "x",
+        "y",
+        "z",
+        "f_dc_0",
+        "f_dc_1",
+        "f_dc_2",
+        "opacity",
+        "scale_0",
+        "scale_2",
+        "rot_0",
+        "rot_3",
+    ]:
         assert f"property float {name}\n" in header
     cols = read_ply(tmp_path / "t0.ply")
     np.testing.assert_allclose(cols["x"], f.positions[0, :, 0], atol=1e-6)
