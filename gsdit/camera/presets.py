@@ -1,0 +1,244 @@
+"""Named camera trajectories (DESIGN.md "Camera presets") and the parser of their CLI strings.
+
+All presets are relative-mode trajectories: offsets from the source camera at the same time, in OpenCV
+source-camera coordinates (x right, y down, z forward). Let u(t) = t/(T−1) ∈ [0, 1] (u = 0 for T = 1).
+
+- ``arcball:DIR[:DEG]`` — the GS-DiT evaluation protocol. The camera orbits the pivot p = (0, 0, 2):
+  c2w(θ) = T(p) · R(θ) · T(−p), R the rotation by θ about a = d × ẑ, d the unit image-plane direction
+  (left = (−1,0,0), up = (0,−1,0), up-left = (−1,−1,0)/√2, ...). Since R(θ)(−2ẑ) = 2(sin θ·d − cos θ·ẑ),
+  the centre p + R(θ)(−p) moves towards d on the sphere of radius 2 about p and the optical axis R ẑ
+  passes through p. θ(t) = DEG·(1 − |2u − 1|): 0 at the first frame, DEG at the middle frame (for an
+  even T the two middle frames straddle the peak at DEG·(1 − 1/(T−1))), 0 again at the last frame.
+- ``orbit:DIR:DEG`` — the same geometry with a monotone θ(t) = DEG·u.
+- ``dolly-zoom:FRACTION`` — the camera moves along its optical axis by Δ = FRACTION·d0·u (towards the
+  subject for FRACTION > 0) while f(t) = f0·(d0 − Δ)/d0: a point (x, y, d0) projects to
+  f(t)·x/(d0 − Δ) + cx = f0·x/d0 + cx, so the subject plane z = d0 keeps its image exactly.
+- ``zoom:FACTOR`` — static camera, f(t) = f0·(1 + (FACTOR − 1)·u), principal point fixed.
+- ``static`` — the identity everywhere (reproduces the input view).
+- a path to a trajectory.json — loaded and validated against the clip length.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from gsdit.camera.intrinsics import default_K, validate_K
+from gsdit.camera.se3 import rotation_about_axis
+from gsdit.camera.trajectory import Trajectory, _check_num_frames, load_trajectory
+from gsdit.errors import InputError
+
+__all__ = [
+    "ARCBALL_DIRECTIONS",
+    "ARCBALL_PIVOT",
+    "PRESET_SPECS",
+    "direction_vector",
+    "arcball",
+    "orbit",
+    "dolly_zoom",
+    "zoom",
+    "static",
+    "make_trajectory",
+]
+
+ARCBALL_DIRECTIONS = ("left", "right", "up", "down", "up-left", "up-right", "down-left", "down-right")
+"""The eight image-plane directions of the arcball protocol, in the paper's order."""
+
+ARCBALL_PIVOT = (0.0, 0.0, 2.0)
+"""The arcball pivot in source-camera coordinates (metres, on the optical axis)."""
+
+PRESET_SPECS = ("arcball:DIR[:DEG]", "orbit:DIR:DEG", "dolly-zoom:FRACTION", "zoom:FACTOR", "static")
+
+_IMAGE_DIRECTIONS = {"left": (-1.0, 0.0), "right": (1.0, 0.0), "up": (0.0, -1.0), "down": (0.0, 1.0)}
+
+
+def direction_vector(direction: str) -> np.ndarray:  # [3]
+    """Unit image-plane direction d of a direction name (left = −x, up = −y; diagonals normalised)."""
+    if direction not in ARCBALL_DIRECTIONS:
+        raise InputError(f"arcball direction {direction!r} is not one of {', '.join(ARCBALL_DIRECTIONS)}")
+    d = np.zeros(3)
+    for part in direction.split("-"):
+        d[:2] += _IMAGE_DIRECTIONS[part]
+    return d / np.linalg.norm(d)
+
+
+def _progress(num_frames: int) -> np.ndarray:  # [T] u(t) = t / (T − 1)
+    T = _check_num_frames(num_frames)
+    return np.arange(T) / (T - 1) if T > 1 else np.zeros(1)
+
+
+def _orbit_poses(direction: str, thetas_rad: np.ndarray, pivot: tuple[float, float, float]) -> np.ndarray:
+    """c2w(θ) = T(p) · R(θ) · T(−p), R about a = d × ẑ (the camera moves towards d)."""
+    d = direction_vector(direction)
+    p = np.asarray(pivot, dtype=np.float64).reshape(3)
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"pivot must be finite, got {p.tolist()}")
+    axis = np.cross(d, [0.0, 0.0, 1.0])
+    out = np.repeat(np.eye(4)[None], len(thetas_rad), axis=0)
+    for t, theta in enumerate(thetas_rad):
+        R = rotation_about_axis(axis, float(theta))
+        out[t, :3, :3] = R
+        out[t, :3, 3] = p - R @ p
+    return out
+
+
+def _check_finite(value: float, what: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"{what} must be finite, got {value}")
+    return v
+
+
+def arcball(
+    direction: str,
+    num_frames: int,
+    degrees: float = 30.0,
+    pivot: tuple[float, float, float] = ARCBALL_PIVOT,
+) -> Trajectory:
+    """The paper's arcball: out to ``degrees`` about ``pivot`` towards ``direction`` at the middle, and back.
+
+    θ(t) = DEG·(1 − |2t − (T−1)| / (T−1)) in exact integer steps (0 at both ends, DEG at the middle frame
+    of an odd T). The optical axis passes through the pivot when the pivot is on the source axis (0,0,z).
+    """
+    deg = _check_finite(degrees, "arcball angle")
+    T = _check_num_frames(num_frames)
+    t = np.arange(T)
+    shape = 1.0 - np.abs(2 * t - (T - 1)) / (T - 1) if T > 1 else np.zeros(1)
+    c2w = _orbit_poses(direction, np.radians(deg * shape), pivot)
+    return Trajectory(c2w=c2w, mode="relative", name=f"arcball-{direction}-{deg:g}")
+
+
+def orbit(
+    direction: str,
+    num_frames: int,
+    degrees: float,
+    pivot: tuple[float, float, float] = ARCBALL_PIVOT,
+) -> Trajectory:
+    """Arcball geometry with a monotone angle θ(t) = DEG·t/(T−1): from the source view to DEG at the end."""
+    deg = _check_finite(degrees, "orbit angle")
+    c2w = _orbit_poses(direction, np.radians(deg * _progress(num_frames)), pivot)
+    return Trajectory(c2w=c2w, mode="relative", name=f"orbit-{direction}-{deg:g}")
+
+
+def _scale_focal(K: np.ndarray, s: np.ndarray) -> np.ndarray:  # K: [3,3], s: [T] -> [T,3,3]
+    """Scale the focal block [[fx, skew], [0, fy]] by s(t); the principal point stays put."""
+    out = np.repeat(K[None], len(s), axis=0)
+    out[:, :2, :2] *= s[:, None, None]
+    return out
+
+
+def dolly_zoom(
+    fraction: float,
+    num_frames: int,
+    K: np.ndarray,  # [3, 3] source intrinsics
+    subject_depth: float | None,
+) -> Trajectory:
+    """Dolly zoom: travel Δ(t) = FRACTION·d0·t/(T−1) along the optical axis with f(t) = f0·(d0 − Δ)/d0.
+
+    The plane at depth d0 = ``subject_depth`` (e.g. the median depth of the central region) keeps its
+    image size exactly; nearer and farther content changes size in opposite senses (the "vertigo" effect).
+    FRACTION < 1 (1 would put the camera on the subject plane); negative values move away.
+    """
+    fr = _check_finite(fraction, "dolly-zoom fraction")
+    if fr >= 1.0:
+        raise InputError(
+            f"dolly-zoom fraction must be < 1 (1 puts the camera on the subject), got {fraction}"
+        )
+    if subject_depth is None:
+        raise InputError(
+            "dolly-zoom needs the subject depth d0 (e.g. the median depth of the central region)"
+        )
+    d0 = _check_finite(subject_depth, "dolly-zoom subject depth")
+    if d0 <= 0:
+        raise InputError(f"dolly-zoom subject depth must be positive, got {subject_depth}")
+    K = validate_K(K)
+    delta = fr * d0 * _progress(num_frames)  # Δ(t)
+    c2w = np.repeat(np.eye(4)[None], len(delta), axis=0)
+    c2w[:, 2, 3] = delta
+    return Trajectory(
+        c2w=c2w, K=_scale_focal(K, (d0 - delta) / d0), mode="relative", name=f"dolly-zoom-{fr:g}"
+    )
+
+
+def zoom(
+    factor: float,
+    num_frames: int,
+    K: np.ndarray,  # [3, 3] source intrinsics
+) -> Trajectory:
+    """Static camera whose focal length goes linearly from f0 to FACTOR·f0: f(t) = f0·(1 + (FACTOR−1)·u)."""
+    fa = _check_finite(factor, "zoom factor")
+    if fa <= 0:
+        raise InputError(f"zoom factor must be positive, got {factor}")
+    K = validate_K(K)
+    s = 1.0 + (fa - 1.0) * _progress(num_frames)
+    c2w = np.repeat(np.eye(4)[None], len(s), axis=0)
+    return Trajectory(c2w=c2w, K=_scale_focal(K, s), mode="relative", name=f"zoom-{fa:g}")
+
+
+def static(num_frames: int) -> Trajectory:
+    """The identity at every frame: the source camera itself."""
+    T = _check_num_frames(num_frames)
+    return Trajectory(c2w=np.repeat(np.eye(4)[None], T, axis=0), mode="relative", name="static")
+
+
+def _number(text: str, spec: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise InputError(f"camera preset '{spec}': {what} must be a number, got '{text}'") from None
+    if not math.isfinite(v):
+        raise InputError(f"camera preset '{spec}': {what} must be finite, got '{text}'")
+    return v
+
+
+def make_trajectory(
+    spec: str,
+    num_frames: int,
+    K: np.ndarray | None,  # [3, 3] source intrinsics (None: default_K(width, height))
+    width: int,
+    height: int,
+    subject_depth: float | None = None,
+) -> Trajectory:
+    """Build the trajectory of a CLI camera string (see the module docstring) for a ``num_frames`` clip.
+
+    Presets give relative-mode trajectories; a trajectory.json path gives what the file holds (validated
+    against ``num_frames``; a global-mode file needs the clip's poses, see
+    :meth:`Trajectory.camera_from_source`). ``subject_depth`` is d0 of the dolly zoom.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise InputError(f"camera preset must be a non-empty string, got {spec!r}")
+    spec = spec.strip()
+    K = default_K(width, height) if K is None else validate_K(K, where="K", width=width, height=height)
+    name, *args = spec.split(":")
+
+    def expect(lo: int, hi: int, usage: str) -> None:
+        if not lo <= len(args) <= hi:
+            raise InputError(f"camera preset '{spec}': expected {usage}")
+
+    if name == "arcball":
+        expect(1, 2, "arcball:DIR[:DEG] with DIR one of " + ", ".join(ARCBALL_DIRECTIONS))
+        deg = _number(args[1], spec, "angle DEG") if len(args) == 2 else 30.0
+        return arcball(args[0], num_frames, deg)
+    if name == "orbit":
+        expect(2, 2, "orbit:DIR:DEG with DIR one of " + ", ".join(ARCBALL_DIRECTIONS))
+        return orbit(args[0], num_frames, _number(args[1], spec, "angle DEG"))
+    if name == "dolly-zoom":
+        expect(1, 1, "dolly-zoom:FRACTION")
+        return dolly_zoom(_number(args[0], spec, "FRACTION"), num_frames, K, subject_depth)
+    if name == "zoom":
+        expect(1, 1, "zoom:FACTOR")
+        return zoom(_number(args[0], spec, "FACTOR"), num_frames, K)
+    if name == "static":
+        expect(0, 0, "static (no arguments)")
+        return static(num_frames)
+    if spec.lower().endswith(".json") or Path(spec).is_file():
+        return load_trajectory(spec, num_frames=num_frames)
+    raise InputError(
+        f"unknown camera preset '{spec}'; expected one of {', '.join(PRESET_SPECS)} "
+        "or a path to a trajectory.json"
+    )
