@@ -160,6 +160,230 @@ def _print_cameras(result) -> None:
     console.print(table)
 
 
+def _load_source_clip(
+    video: Path,
+    frames: int | None,
+    stride: int,
+    start: int,
+    size: str | None,
+    resize_mode: str,
+    fps: float | None,
+    fov: float | None,
+    intrinsics: Path | None,
+    pattern: str | None,
+):
+    """A clip from a video, a frame folder or a posed RGB-D folder (with its sensor depth and poses)."""
+    from gsdit.io.rgbd import is_rgbd_folder, load_rgbd_folder
+    from gsdit.io.video import load_clip
+
+    if not video.exists():
+        raise InputError(f"input video not found: {video}")
+    if is_rgbd_folder(video) and pattern is None:
+        if size is not None:
+            raise InputError(
+                "--size is not supported for RGB-D folders (their depth and K are used as recorded)"
+            )
+        return load_rgbd_folder(video, max_frames=frames, stride=stride, start=start)
+    return load_clip(
+        video,
+        max_frames=frames,
+        stride=stride,
+        start=start,
+        size=parse_size(size),
+        resize_mode=resize_mode,
+        fps=fps,
+        K=intrinsics,
+        fov=fov,
+        pattern=pattern,
+    )
+
+
+def _edit_mask(path: Path, clip) -> np.ndarray:
+    """[T, H, W] bool object mask from a folder of mask images or a .npy/.npz array."""
+    from gsdit.io.frames import read_masks
+    from gsdit.io.preprocess import Geometry
+
+    if not path.exists():
+        raise InputError(f"--edit-mask not found: {path}")
+    if path.is_dir():
+        meta = clip.meta or {}
+        geo = Geometry.from_dict(meta["geometry"]) if "geometry" in meta else None
+        return read_masks(path, indices=meta.get("frame_indices"), geometry=geo)
+    try:
+        m = np.load(path)
+        m = m[m.files[0]] if hasattr(m, "files") else m
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot read --edit-mask {path}: {e}") from None
+    m = np.asarray(m).astype(bool)
+    if m.shape not in ((clip.height, clip.width), (clip.num_frames, clip.height, clip.width)):
+        raise InputError(
+            f"--edit-mask {path.name} has shape {m.shape}, the clip is "
+            f"{clip.num_frames}x{clip.height}x{clip.width}"
+        )
+    return m
+
+
+@app.command()
+def render(
+    video: Path = typer.Argument(
+        ..., help="Video file, folder of frames, or RGB-D folder (7-Scenes layout)."
+    ),
+    trajectory: list[str] = typer.Option(
+        ...,
+        "--trajectory",
+        "-t",
+        help="Camera: a preset (arcball:left, dolly-zoom:0.4, ...), input, or a JSON.",
+    ),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    depth: str | None = typer.Option(
+        None, help="Depth: .npy/.npz [T,H,W] metres, a folder of 16-bit PNGs, or a transformers model dir/id."
+    ),
+    depth_scale: float | None = typer.Option(None, help="Metres per depth unit (16-bit PNG default: 0.001)."),
+    depth_pattern: str | None = typer.Option(None, help="Glob for depth files in a folder (default *.png)."),
+    median_depth: float = typer.Option(2.0, help="Median depth (m) of frame 0 for relative depth models."),
+    field_from: FieldFrom = typer.Option(
+        FieldFrom.depth, help="Build the field from per-frame depth or tracks."
+    ),
+    tracks: Path | None = typer.Option(None, help="tracks.npz for --field-from tracks."),
+    static_frame: int | None = typer.Option(
+        None, help="Lift only this frame and hold it static in the world (posed clips: novel views)."
+    ),
+    drop_occluded: bool = typer.Option(
+        False, help="Track fields: hide points while the tracks say occluded."
+    ),
+    frames: int | None = typer.Option(None, "--frames", "-n", help="Take at most N frames."),
+    stride: int = typer.Option(1, help="Take every STRIDE-th frame."),
+    start: int = typer.Option(0, help="First source frame."),
+    size: str | None = typer.Option(None, help="Resize and centre-crop to HEIGHTxWIDTH, e.g. 320x512."),
+    resize_mode: str = typer.Option("crop", help="crop (keep aspect, centre crop), resize, or pad."),
+    pattern: str | None = typer.Option(None, help="Glob for frame files in a folder (e.g. '*.color.jpg')."),
+    fps: float | None = typer.Option(None, help="Frame rate of a frame folder (default 24)."),
+    fov: float | None = typer.Option(None, help="Horizontal field of view in degrees (default 60)."),
+    intrinsics: Path | None = typer.Option(
+        None, help="Intrinsics file (3x3 text, JSON or npy) of the source."
+    ),
+    poses: Path | None = typer.Option(
+        None, help="Camera-to-world poses [T,4,4] (npy, txt, or *.pose.txt folder)."
+    ),
+    scale_px: float = typer.Option(0.6, help="Gaussian standard deviation in source pixels."),
+    opacity: float = typer.Option(1.0, help="Gaussian opacity."),
+    edit_mask: Path | None = typer.Option(None, help="Object mask (folder of PNGs or npy) to move rigidly."),
+    edit_rotate: float = typer.Option(
+        0.0, help="Rotate the masked object by DEG about its centroid (ramped)."
+    ),
+    edit_axis: str = typer.Option(
+        "y", help="Rotation axis: x, y (vertical), z (optical axis) or 'ax,ay,az'."
+    ),
+    edit_translate: str = typer.Option(
+        "0,0,0", help="Translate the masked object by 'x,y,z' metres (ramped)."
+    ),
+    edit_start: int = typer.Option(0, help="First frame of the edit ramp."),
+    edit_end: int | None = typer.Option(None, help="Last frame of the edit ramp (default: last frame)."),
+    save_field_npz: bool = typer.Option(False, "--save-field", help="Also write field.npz."),
+    ply: bool = typer.Option(False, "--ply", help="Also write the field at frame 0 as a 3DGS .ply."),
+    backend: Backend = typer.Option(Backend.auto, help="Rasterizer backend."),
+    overwrite: bool = typer.Option(False, help="Replace a non-gsdit output folder."),
+) -> None:
+    """Render one pseudo 4D Gaussian field of VIDEO along every --trajectory (multi-camera shooting)."""
+    from gsdit.field import (
+        RigidEdit,
+        apply_rigid_edit,
+        export_ply,
+        from_depth,
+        from_reference_frame,
+        from_tracks,
+        save_field,
+    )
+    from gsdit.field.edit import parse_axis, parse_vector
+    from gsdit.io.rgbd import load_poses
+    from gsdit.reshoot import check_output_dir, reshoot
+
+    t0 = time.perf_counter()
+    check_output_dir(out, overwrite)
+    # 1. The clip: frames, K, optional poses and sensor depth.
+    clip = _load_source_clip(video, frames, stride, start, size, resize_mode, fps, fov, intrinsics, pattern)
+    if poses is not None:
+        c2w = load_poses(poses)
+        idx = (clip.meta or {}).get("frame_indices")
+        if idx is not None and len(c2w) > max(idx):
+            c2w = c2w[idx]
+        if len(c2w) != clip.num_frames:
+            raise InputError(f"--poses has {len(c2w)} poses, the clip has {clip.num_frames} frames")
+        clip.c2w = c2w
+    edit = None
+    if edit_mask is not None:
+        edit = RigidEdit(
+            rotation_deg=edit_rotate,
+            axis=parse_axis(edit_axis),
+            translation=parse_vector(edit_translate, "--edit-translate"),
+            start=edit_start,
+            end=edit_end,
+        )
+        edit.ramp(clip.num_frames)  # validate the ramp before any heavy work
+        mask = _edit_mask(edit_mask, clip)
+    with make_progress() as progress:
+        # 2. Depth: files, a model, or the clip's own sensor depth.
+        if depth is not None:
+            from gsdit.depth import load_depth
+
+            clip.depth = load_depth(
+                depth,
+                clip,
+                scale=depth_scale,
+                pattern=depth_pattern,
+                median_depth=median_depth,
+                progress=True,
+            )
+        if field_from is FieldFrom.depth and clip.depth is None:
+            raise InputError("no depth: pass --depth (a file, a PNG folder or a depth model)")
+        # 3. The cameras (validated before rendering).
+        trajs = build_trajectories(trajectory, clip)
+        # 4. The field.
+        if field_from is FieldFrom.tracks:
+            from gsdit.tracking import load_tracks
+
+            if tracks is None:
+                raise InputError("--field-from tracks needs --tracks tracks.npz")
+            tr = load_tracks(tracks)
+            if tr.shape != (clip.num_frames, clip.height, clip.width):
+                raise InputError(
+                    f"--tracks {tracks.name} is {tr.shape}, the clip is "
+                    f"{(clip.num_frames, clip.height, clip.width)}"
+                )
+            field = from_tracks(
+                tr, clip.frames, K=clip.K, scale_px=scale_px, opacity=opacity, keep_occluded=not drop_occluded
+            )
+        elif static_frame is not None:
+            field = from_reference_frame(
+                clip.frames,
+                clip.depth,
+                clip.K,
+                clip.c2w,
+                reference=static_frame,
+                scale_px=scale_px,
+                opacity=opacity,
+            )
+        else:
+            field = from_depth(clip.frames, clip.depth, clip.K, scale_px=scale_px, opacity=opacity)
+        if edit is not None:
+            if field.source == "tracks" and mask.ndim == 3:
+                # Track fields: Gaussian n is the same point at every time; select on the reference frame.
+                mask = mask[tr.query_frame if field_from is FieldFrom.tracks else static_frame]
+            field = apply_rigid_edit(field, mask, edit)
+        # 5. Render every camera and write the outputs.
+        result = reshoot(
+            clip, field, trajs, out, backend=backend.value, progress=progress, overwrite=overwrite
+        )
+    if save_field_npz:
+        save_field(field, out / "field.npz")
+    if ply:
+        export_ply(field, out / "field_t0.ply", t=0)
+    _print_cameras(result)
+    console.print(
+        f"render: {len(result.cameras)} cameras written to {out}/ in {time.perf_counter() - t0:.1f} s"
+    )
+
+
 @trajectory_app.command("preview")
 def trajectory_preview(
     spec: list[str] = typer.Argument(

@@ -80,7 +80,7 @@ def reshoot(
     extra_rows: Sequence[tuple[str, np.ndarray]] = (),
 ) -> ReshootResult:
     """Render ``field`` along every trajectory and write the output folder described above."""
-    from gsdit.camera import preview_trajectory, save_trajectory
+    from gsdit.camera import preview_trajectory, save_trajectory, validate_trajectory
     from gsdit.io.video import write_video
 
     out_dir = Path(out_dir)
@@ -88,8 +88,7 @@ def reshoot(
     t_start = time.perf_counter()
     # 1. Validate every camera before any work, so bad input fails before minutes of rendering.
     for traj in trajectories:
-        if len(traj) != clip.num_frames:
-            raise InputError(f"camera '{traj.name}' has {len(traj)} frames, the clip has {clip.num_frames}")
+        validate_trajectory(traj, clip.num_frames)
         if traj.mode == "global" and clip.c2w is None:
             raise InputError(f"camera '{traj.name}' is a global trajectory: the clip needs poses (--poses)")
     result = ReshootResult(out_dir=out_dir)

@@ -222,5 +222,5 @@ def save_depth(path: str | os.PathLike, depth: np.ndarray, scale: float = PNG_DE
                     raise OSError(f"cannot write {tmp / f'{t:05d}.png'}")
     else:
         raise InputError(f"depth output {path.name} must be .npy, .npz or a folder (no suffix)")
-    log.info("wrote depth %s to %s", depth.shape, path)
+    log.debug("wrote depth %s to %s", depth.shape, path)
     return path

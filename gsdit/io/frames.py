@@ -231,5 +231,5 @@ def write_frames(folder: str | os.PathLike, frames: np.ndarray, start_number: in
             img = cv2.cvtColor(f, cv2.COLOR_RGB2BGR) if f.ndim == 3 else f
             if not cv2.imwrite(str(tmp / f"{t + start_number:05d}.png"), img):
                 raise OSError(f"cannot write {tmp / f'{t + start_number:05d}.png'}")
-    log.info("wrote %d frames to %s", len(frames), folder)
+    log.debug("wrote %d frames to %s", len(frames), folder)
     return folder

@@ -20,7 +20,7 @@ import numpy as np
 from gsdit.errors import InputError
 from gsdit.io.clip import Clip
 
-__all__ = ["is_rgbd_folder", "load_rgbd_folder", "load_poses"]
+__all__ = ["is_rgbd_folder", "load_rgbd_folder", "load_poses", "orthonormalize_poses"]
 
 DEPTH_SCALE_MM = 0.001
 
@@ -57,7 +57,24 @@ def load_poses(path: str | os.PathLike, frame_ids: list[str] | None = None) -> n
     poses = np.asarray(poses, dtype=np.float64)
     if poses.ndim != 3 or poses.shape[1:] != (4, 4) or not np.all(np.isfinite(poses)):
         raise InputError(f"poses {p} must be finite [T,4,4], got {poses.shape}")
-    return poses
+    return orthonormalize_poses(poses, str(p))
+
+
+def orthonormalize_poses(poses: np.ndarray, where: str, tol: float = 1e-2) -> np.ndarray:  # [T, 4, 4]
+    """Project recorded rotations onto the nearest rotation (SVD).
+
+    Recorded poses carry rounding and tracking noise (7-Scenes' rotations deviate from orthonormal by
+    about 1e-4); poses further than ``tol`` from a rigid motion are an error, not noise.
+    """
+    R = poses[:, :3, :3]
+    err = np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max(axis=(1, 2))
+    bad = np.flatnonzero((err > tol) | (np.linalg.det(R) <= 0) | np.any(poses[:, 3] != [0, 0, 0, 1], axis=1))
+    if bad.size:
+        raise InputError(f"poses {where}: pose {bad[0]} is not a rigid camera-to-world transform")
+    U, _, Vt = np.linalg.svd(R)
+    out = poses.copy()
+    out[:, :3, :3] = U @ Vt
+    return out
 
 
 def load_rgbd_folder(

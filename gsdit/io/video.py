@@ -224,7 +224,7 @@ def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float, crf: in
                     container.mux(packet)
             for packet in stream.encode():
                 container.mux(packet)
-    log.info("wrote %d frames (%dx%d, %g fps) to %s", T, W + pw, H + ph, fps, path)
+    log.debug("wrote %d frames (%dx%d, %g fps) to %s", T, W + pw, H + ph, fps, path)
     return path
 
 

@@ -14,8 +14,8 @@ from rich.progress import (
 
 __all__ = ["make_progress", "console", "err_console"]
 
-console = Console()
-err_console = Console(stderr=True)
+console = Console(soft_wrap=True)
+err_console = Console(stderr=True, soft_wrap=True)
 
 
 def make_progress(disable: bool = False) -> Progress:
