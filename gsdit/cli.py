@@ -384,6 +384,41 @@ def render(
     )
 
 
+@app.command("depth")
+def depth_cmd(
+    video: Path = typer.Argument(..., help="Video file or folder of frames."),
+    model: str = typer.Option(
+        ..., "--model", "-m", help="transformers depth model: local directory or hub id."
+    ),
+    out: Path = typer.Option(
+        ..., "--out", "-o", help="depth.npz / depth.npy, or a folder for 16-bit PNGs (mm)."
+    ),
+    frames: int | None = typer.Option(None, "--frames", "-n", help="Take at most N frames."),
+    stride: int = typer.Option(1, help="Take every STRIDE-th frame."),
+    start: int = typer.Option(0, help="First source frame."),
+    size: str | None = typer.Option(None, help="Resize and centre-crop to HEIGHTxWIDTH first."),
+    pattern: str | None = typer.Option(None, help="Glob for frame files in a folder."),
+    kind: str = typer.Option("auto", help="auto, metric, relative-disparity or relative-depth."),
+    median_depth: float = typer.Option(2.0, help="Median depth (m) of frame 0 for relative models."),
+    device: str = typer.Option("cpu", help="cpu, cuda, cuda:1, ..."),
+    batch_size: int = typer.Option(4, help="Frames per model call."),
+) -> None:
+    """Estimate metric depth for every frame with a depth model and save it for `gsdit render --depth`."""
+    from gsdit.depth import load_depth, save_depth
+    from gsdit.io.video import load_clip
+
+    if not video.exists():
+        raise InputError(f"input video not found: {video}")
+    if out.suffix.lower() not in (".npz", ".npy", ""):
+        raise InputError(f"--out {out.name} must be .npz, .npy or a folder")
+    clip = load_clip(
+        video, max_frames=frames, stride=stride, start=start, size=parse_size(size), pattern=pattern
+    )
+    d = load_depth(model, clip, kind=kind, median_depth=median_depth, device=device, batch_size=batch_size)
+    save_depth(out, d)
+    console.print(f"depth: {d.shape[0]} frames {d.shape[2]}x{d.shape[1]} written to {out}")
+
+
 @trajectory_app.command("preview")
 def trajectory_preview(
     spec: list[str] = typer.Argument(

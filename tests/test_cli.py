@@ -148,3 +148,59 @@ def test_render_rgbd_global_mode(tmp_path, capsys):
     assert summary["cameras"][0]["mode"] == "global" and summary["cameras"][0]["coverage"] > 0.8
     traj = json.loads((out / "input" / "trajectory.json").read_text())
     assert traj["mode"] == "global"
+
+
+@pytest.mark.skipif(not (DATA / "davis2016").exists(), reason="../shared/data/davis2016 not present")
+def test_render_davis_clip_with_a_depth_file(tmp_path, capsys):
+    """A real DAVIS clip with a depth file at the source resolution (registered through the same crop)."""
+    frames_dir = DATA / "davis2016" / "camel" / "frames"
+    H0, W0 = 480, 854
+    ii = np.arange(H0, dtype=np.float32)[:, None]
+    depth = np.broadcast_to(1.5 + 4.0 * (1 - ii / H0), (6, H0, W0)).astype(np.float32)  # ground-like ramp
+    np.save(tmp_path / "camel_depth.npy", depth)
+    out = tmp_path / "camel"
+    argv = ["render", frames_dir, "--depth", tmp_path / "camel_depth.npy", "--frames", 6, "--size", "160x256"]
+    argv += ["-t", "arcball:left:10", "-t", "static", "--out", out]
+    code, _, err = run(argv, capsys)
+    assert code == 0, err
+    inp, fps = read_video(out / "input.mp4")
+    assert inp.shape == (6, 160, 256, 3) and fps == pytest.approx(24)
+    static, _ = read_video(out / "static" / "guidance.mp4")
+    assert psnr(static[3], inp[3]) > 22  # real footage is smoother than our synthetic textures
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["clip"]["K"][0][2] == pytest.approx(128.0, abs=0.5)
+
+
+def test_depth_command_with_a_tiny_model(tmp_path, capsys):
+    """`gsdit depth` runs a transformers depth model saved locally (tiny, random) and writes metres."""
+    from transformers import DPTConfig, DPTForDepthEstimation, DPTImageProcessor
+
+    cfg = DPTConfig(
+        hidden_size=32,
+        num_hidden_layers=4,
+        num_attention_heads=2,
+        intermediate_size=37,
+        image_size=32,
+        patch_size=8,
+        backbone_out_indices=[0, 1, 2, 3],
+        neck_hidden_sizes=[8, 8, 8, 8],
+        fusion_hidden_size=8,
+        head_in_index=-1,
+    )
+    DPTForDepthEstimation(cfg).eval().save_pretrained(tmp_path / "dpt")
+    DPTImageProcessor(size={"height": 32, "width": 32}, keep_aspect_ratio=False).save_pretrained(
+        tmp_path / "dpt"
+    )
+    frames = np.random.default_rng(0).integers(0, 255, (3, 24, 40, 3), dtype=np.uint8)
+    write_video(tmp_path / "v.mp4", frames, fps=10)
+    code, _, err = run(
+        ["depth", tmp_path / "v.mp4", "--model", tmp_path / "dpt", "--out", tmp_path / "d.npz"], capsys
+    )
+    assert code == 0, err
+    d = np.load(tmp_path / "d.npz")["depth"]
+    assert d.shape == (3, 24, 40) and np.all(np.isfinite(d)) and np.all(d > 0)
+    assert np.median(d[0]) == pytest.approx(2.0, rel=1e-3)  # the documented scale policy
+    code, _, err = run(
+        ["depth", tmp_path / "v.mp4", "--model", tmp_path / "nomodel", "--out", tmp_path / "x.npz"], capsys
+    )
+    assert code == 2 and not (tmp_path / "x.npz").exists()
