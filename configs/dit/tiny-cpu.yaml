@@ -1,0 +1,49 @@
+# Tiny random components + synthetic toy clips: proves the training code on a laptop CPU in minutes.
+# python -m gsdit.dit.train --config configs/dit/tiny-cpu.yaml
+
+preset: tiny-cpu
+base_model: null  # CogVideoX base / GS-DiT checkpoint; None: tiny random
+tiny_num_layers: 2  # transformer blocks of the tiny random model (only when base_model is None)
+data_dir: null  # samples NAME/{video.mp4,guidance.mp4,caption.txt}; None: toy set (tiny only)
+cache_dir: null  # latent/T5 cache from prepare_dataset (made if missing); None: RUN/cache
+synthetic_samples: 16  # clips in the synthetic toy set (only when data_dir is None)
+height: 64  # training height in pixels (multiple of 16)
+width: 64  # training width in pixels (multiple of 16)
+num_frames: 17  # frames per clip (8k+1; 49 -> 13 latent frames)
+guidance_source: render  # "render" (guidance.mp4), "inpaint-a" or "inpaint-b" (baselines)
+guidance_encoding: single  # VAE encoding of each guidance frame: "single" or "pad3-black"
+mask_ratio: 0.4  # fraction of mask cells blacked out per guidance frame (inpaint-a / -b)
+mask_cell: 16  # square cell size in pixels of the inpaint-a dispersed mask
+grid_cell: 256  # square cell size in pixels of the inpaint-b grid mask
+caption_dropout: 0.1  # probability of training a sample with the empty prompt (enables CFG)
+sample_posterior: false  # draw x0 from the VAE posterior each step (False: its mean)
+dataloader_num_workers: 0  # DataLoader worker processes
+train_batch_size: 4  # clips per process per micro-step
+gradient_accumulation_steps: 1  # micro-steps per optimiser step
+max_train_steps: 1500  # optimiser steps
+learning_rate: 0.002  # peak learning rate
+lr_scheduler: cosine  # diffusers.optimization.get_scheduler name
+lr_warmup_steps: 20  # linear warm-up steps
+adam_beta1: 0.9  # AdamW beta1
+adam_beta2: 0.99  # AdamW beta2 (CogVideoX fine-tuning default)
+adam_weight_decay: 0.0  # AdamW weight decay
+adam_epsilon: 1.0e-08  # AdamW epsilon
+max_grad_norm: 1.0  # gradient clipping norm (0: off)
+use_8bit_adam: false  # bitsandbytes AdamW8bit instead of torch AdamW
+mixed_precision: 'no'  # accelerate mixed precision: "no", "bf16" or "fp16"
+gradient_checkpointing: false  # recompute transformer blocks in the backward pass
+ema: true  # keep an exponential moving average of the weights (exported if on)
+ema_decay: 0.99  # EMA decay
+seed: 0  # seed of weights (tiny), data order, noise and timesteps
+output_dir: outputs/dit  # parent folder of run folders
+run_name: null  # run folder name; None: "<preset>-<timestamp>"
+resume: null  # continue a run: its folder or one of its checkpoint folders
+stop_after_steps: null  # do at most N optimiser steps in this invocation (then resume)
+checkpointing_steps: 500  # save a resumable checkpoint every N optimiser steps
+checkpoints_total_limit: 2  # keep at most this many checkpoints (None: all)
+log_every: 1  # write a CSV / TensorBoard row every N optimiser steps
+tensorboard: true  # also log to TensorBoard when the tensorboard package is installed
+export_full_pipeline: true  # final/ holds the whole pipeline (False: transformer + gsdit.json)
+final_sample: true  # generate one video from the first sample's guidance at the end
+sample_steps: 10  # denoising steps of that final sample
+preset_name: tiny-cpu  # name of the preset the config started from (informational)

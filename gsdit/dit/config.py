@@ -1,0 +1,283 @@
+"""Training configuration of GS-DiT: one dataclass with documented fields, presets by name, overrides.
+
+``load_config("paper")`` / ``load_config("tiny-cpu")`` return a preset; ``load_config("run.yaml")`` reads a
+YAML or JSON file whose optional ``preset:`` key names the preset its other keys override;
+``overrides={"learning_rate": "1e-4"}`` (values may be strings, as from a command line) is applied last.
+The comment after each field is its one-line help (``field_help()`` returns them for a CLI).
+
+Global batch = ``train_batch_size`` × processes × ``gradient_accumulation_steps``; the paper's 8 is 1 × 8 × 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import tokenize
+import types
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+
+from gsdit.errors import InputError
+
+__all__ = [
+    "TrainConfig",
+    "PRESETS",
+    "RESUMABLE_CHANGES",
+    "preset",
+    "load_config",
+    "apply_overrides",
+    "validate",
+    "field_help",
+    "dump_config",
+]
+
+
+@dataclass
+class TrainConfig:
+    """GS-DiT training run (defaults are the paper's setting; see ``PRESETS``)."""
+
+    # --- model
+    base_model: str | None = "THUDM/CogVideoX-2b"  # CogVideoX base / GS-DiT checkpoint; None: tiny random
+    tiny_num_layers: int = 2  # transformer blocks of the tiny random model (only when base_model is None)
+    # --- data
+    data_dir: str | None = (
+        None  # samples NAME/{video.mp4,guidance.mp4,caption.txt}; None: toy set (tiny only)
+    )
+    cache_dir: str | None = None  # latent/T5 cache from prepare_dataset (made if missing); None: RUN/cache
+    synthetic_samples: int = 8  # clips in the synthetic toy set (only when data_dir is None)
+    height: int = 320  # training height in pixels (multiple of 16)
+    width: int = 512  # training width in pixels (multiple of 16)
+    num_frames: int = 49  # frames per clip (8k+1; 49 -> 13 latent frames)
+    guidance_source: str = "render"  # "render" (guidance.mp4), "inpaint-a" or "inpaint-b" (baselines)
+    guidance_encoding: str = "single"  # VAE encoding of each guidance frame: "single" or "pad3-black"
+    mask_ratio: float = 0.4  # fraction of mask cells blacked out per guidance frame (inpaint-a / -b)
+    mask_cell: int = 16  # square cell size in pixels of the inpaint-a dispersed mask
+    grid_cell: int = 256  # square cell size in pixels of the inpaint-b grid mask
+    caption_dropout: float = 0.0  # probability of training a sample with the empty prompt (enables CFG)
+    sample_posterior: bool = True  # draw x0 from the VAE posterior each step (False: its mean)
+    dataloader_num_workers: int = 0  # DataLoader worker processes
+    # --- optimisation
+    train_batch_size: int = 1  # clips per process per micro-step
+    gradient_accumulation_steps: int = 1  # micro-steps per optimiser step
+    max_train_steps: int = 100_000  # optimiser steps
+    learning_rate: float = 3e-5  # peak learning rate
+    lr_scheduler: str = "constant_with_warmup"  # diffusers.optimization.get_scheduler name
+    lr_warmup_steps: int = 1000  # linear warm-up steps
+    adam_beta1: float = 0.9  # AdamW beta1
+    adam_beta2: float = 0.95  # AdamW beta2 (CogVideoX fine-tuning default)
+    adam_weight_decay: float = 1e-4  # AdamW weight decay
+    adam_epsilon: float = 1e-8  # AdamW epsilon
+    max_grad_norm: float = 1.0  # gradient clipping norm (0: off)
+    use_8bit_adam: bool = False  # bitsandbytes AdamW8bit instead of torch AdamW
+    mixed_precision: str = "bf16"  # accelerate mixed precision: "no", "bf16" or "fp16"
+    gradient_checkpointing: bool = True  # recompute transformer blocks in the backward pass
+    ema: bool = False  # keep an exponential moving average of the weights (exported if on)
+    ema_decay: float = 0.9999  # EMA decay
+    seed: int = 42  # seed of weights (tiny), data order, noise and timesteps
+    # --- bookkeeping
+    output_dir: str = "outputs/dit"  # parent folder of run folders
+    run_name: str | None = None  # run folder name; None: "<preset>-<timestamp>"
+    resume: str | None = None  # continue a run: its folder or one of its checkpoint folders
+    stop_after_steps: int | None = None  # do at most N optimiser steps in this invocation (then resume)
+    checkpointing_steps: int = 1000  # save a resumable checkpoint every N optimiser steps
+    checkpoints_total_limit: int | None = 3  # keep at most this many checkpoints (None: all)
+    log_every: int = 10  # write a CSV / TensorBoard row every N optimiser steps
+    tensorboard: bool = True  # also log to TensorBoard when the tensorboard package is installed
+    export_full_pipeline: bool = True  # final/ holds the whole pipeline (False: transformer + gsdit.json)
+    final_sample: bool = True  # generate one video from the first sample's guidance at the end
+    sample_steps: int = 50  # denoising steps of that final sample
+    preset_name: str = "paper"  # name of the preset the config started from (informational)
+
+
+PRESETS: dict[str, dict] = {
+    # GS-DiT §4 / appendix: 320×512, 49 frames, batch 8 (1 per GPU on 8 GPUs), lr 3e-5, 100k steps.
+    "paper": dict(preset_name="paper"),
+    # Tiny random components and a synthetic toy set: runs on a laptop CPU in a few minutes.
+    "tiny-cpu": dict(
+        preset_name="tiny-cpu",
+        base_model=None,
+        height=64,
+        width=64,
+        num_frames=17,
+        synthetic_samples=16,
+        sample_posterior=False,  # a random VAE's posterior has unit variance: its draws would be pure noise
+        train_batch_size=4,
+        max_train_steps=1500,
+        learning_rate=2e-3,
+        lr_scheduler="cosine",
+        lr_warmup_steps=20,
+        adam_beta2=0.99,
+        adam_weight_decay=0.0,
+        mixed_precision="no",
+        gradient_checkpointing=False,
+        ema=True,
+        ema_decay=0.99,
+        caption_dropout=0.1,
+        checkpointing_steps=500,
+        checkpoints_total_limit=2,
+        log_every=1,
+        sample_steps=10,
+        seed=0,
+    ),
+}
+
+
+def preset(name: str) -> TrainConfig:
+    """The named preset (``PRESETS``)."""
+    if name not in PRESETS:
+        raise InputError(f"unknown preset {name!r}; choose one of {sorted(PRESETS)}")
+    return TrainConfig(**PRESETS[name])
+
+
+def _field_types() -> dict[str, object]:
+    return typing.get_type_hints(TrainConfig)
+
+
+def _coerce(name: str, value, tp):
+    """Convert ``value`` (possibly a command-line string) to the field type ``tp``."""
+    args = typing.get_args(tp)
+    is_optional = (typing.get_origin(tp) in (typing.Union, types.UnionType)) and type(None) in args
+    base = next((a for a in args if a is not type(None)), tp) if is_optional else tp
+    if value is None or (is_optional and isinstance(value, str) and value.lower() in ("none", "null")):
+        if not is_optional:
+            raise InputError(f"config field {name!r} cannot be None")
+        return None
+    try:
+        if base is bool:
+            if isinstance(value, str):
+                low = value.lower()
+                if low not in ("1", "0", "true", "false", "yes", "no", "on", "off"):
+                    raise ValueError(value)
+                return low in ("1", "true", "yes", "on")
+            if not isinstance(value, bool | int):
+                raise ValueError(value)
+            return bool(value)
+        if base is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError(value)
+            return int(float(value)) if isinstance(value, str) and "e" in value.lower() else int(value)
+        if base is float:
+            return float(value)
+        if base is str:
+            if not isinstance(value, str):
+                raise ValueError(value)
+            return value
+    except (TypeError, ValueError):
+        raise InputError(f"config field {name!r}: cannot read {value!r} as {base.__name__}") from None
+    raise AssertionError(f"unhandled field type {tp}")  # pragma: no cover
+
+
+def apply_overrides(cfg: TrainConfig, overrides: dict | None) -> TrainConfig:
+    """A copy of ``cfg`` with ``overrides`` (field → value) applied; unknown fields raise InputError."""
+    if not overrides:
+        return dataclasses.replace(cfg)
+    types_ = _field_types()
+    unknown = sorted(set(overrides) - set(types_))
+    if unknown:
+        raise InputError(f"unknown config field(s) {unknown}; see TrainConfig")
+    return dataclasses.replace(cfg, **{k: _coerce(k, v, types_[k]) for k, v in overrides.items()})
+
+
+def load_config(config: str | Path | TrainConfig = "paper", overrides: dict | None = None) -> TrainConfig:
+    """A preset name, a YAML/JSON file (optional ``preset:`` key) or a TrainConfig, then ``overrides``."""
+    if isinstance(config, TrainConfig):
+        cfg = config
+    elif isinstance(config, str) and config in PRESETS:
+        cfg = preset(config)
+    else:
+        path = Path(config)
+        if not path.is_file():
+            raise InputError(f"config {str(config)!r} is neither a preset {sorted(PRESETS)} nor a file")
+        text = path.read_text()
+        try:
+            if path.suffix == ".json":
+                data = json.loads(text)
+            else:
+                import yaml
+
+                data = yaml.safe_load(text)
+        except Exception as e:  # noqa: BLE001 - any parse error is bad user input
+            raise InputError(f"{path}: cannot parse ({e})") from None
+        if not isinstance(data, dict):
+            raise InputError(f"{path}: expected a mapping of config fields")
+        base = preset(data.pop("preset", "paper"))
+        try:
+            cfg = apply_overrides(base, data)
+        except InputError as e:
+            raise InputError(f"{path}: {e}") from None
+    cfg = apply_overrides(cfg, overrides)
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg: TrainConfig) -> None:
+    """Raise InputError for inconsistent values."""
+    if cfg.height % 16 or cfg.width % 16 or cfg.height <= 0 or cfg.width <= 0:
+        raise InputError(f"height/width must be positive multiples of 16, got {cfg.height}x{cfg.width}")
+    if cfg.num_frames < 1 or (cfg.num_frames - 1) % 8:
+        # 8k+1 frames give an odd latent count, which the causal VAE decodes back to the same frame count
+        raise InputError(f"num_frames must be 8k+1 (e.g. 49), got {cfg.num_frames}")
+    choices = {
+        "guidance_source": ("render", "inpaint-a", "inpaint-b"),
+        "guidance_encoding": ("single", "pad3-black"),
+        "mixed_precision": ("no", "bf16", "fp16"),
+    }
+    for name, allowed in choices.items():
+        if getattr(cfg, name) not in allowed:
+            raise InputError(f"{name} must be one of {allowed}, got {getattr(cfg, name)!r}")
+    if not 0.0 <= cfg.mask_ratio <= 1.0 or not 0.0 <= cfg.caption_dropout <= 1.0:
+        raise InputError("mask_ratio and caption_dropout must lie in [0, 1]")
+    for name in ("train_batch_size", "gradient_accumulation_steps", "max_train_steps", "checkpointing_steps"):
+        if getattr(cfg, name) < 1:
+            raise InputError(f"{name} must be >= 1, got {getattr(cfg, name)}")
+    if cfg.learning_rate <= 0:
+        raise InputError(f"learning_rate must be positive, got {cfg.learning_rate}")
+
+
+# Fields a resumed run may change; any other difference from the run's config.yaml is refused.
+RESUMABLE_CHANGES = frozenset(
+    {
+        "resume",
+        "stop_after_steps",
+        "max_train_steps",
+        "checkpointing_steps",
+        "checkpoints_total_limit",
+        "log_every",
+        "tensorboard",
+        "export_full_pipeline",
+        "final_sample",
+        "sample_steps",
+        "dataloader_num_workers",
+        "output_dir",
+        "run_name",
+        "preset_name",
+    }
+)
+
+
+def field_help() -> dict[str, str]:
+    """Field name → the one-line comment after it in this file (for CLI help)."""
+    import inspect
+
+    src = inspect.getsource(TrainConfig)
+    helps: dict[str, str] = {}
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    pending: str | None = None
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type == tokenize.NAME and tok.string in names and tok.start[1] == 4:
+            pending = tok.string
+        elif tok.type == tokenize.COMMENT and pending is not None:
+            helps[pending] = tok.string.lstrip("# ").strip()
+            pending = None
+        elif tok.type == tokenize.NEWLINE:
+            pending = None
+    return helps
+
+
+def dump_config(cfg: TrainConfig) -> str:
+    """YAML text of every field (readable back with ``load_config``)."""
+    import yaml
+
+    return yaml.safe_dump(dataclasses.asdict(cfg), sort_keys=False)

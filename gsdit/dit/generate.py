@@ -1,0 +1,130 @@
+"""Inference entry point: rendered guidance videos in, GS-DiT videos out (for the ``gsdit generate`` CLI).
+
+``load_pipeline`` picks device, dtype and memory options; ``generate_from_guidance`` runs the pipeline on
+each guidance video in turn and returns uint8 frames.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from gsdit.errors import InputError
+
+__all__ = ["OFFLOAD_MODES", "load_pipeline", "generate_from_guidance"]
+
+logger = logging.getLogger(__name__)
+
+OFFLOAD_MODES = ("none", "model", "sequential")
+
+
+def load_pipeline(
+    dit_path: str | Path,
+    device: str | torch.device | None = None,
+    dtype: torch.dtype | str | None = None,
+    offload: str = "none",
+    vae_tiling: bool = False,
+    vae_slicing: bool = False,
+    base_model: str | None = None,
+):
+    """A ready :class:`~gsdit.dit.pipeline.GSDiTPipeline` from a GS-DiT checkpoint or a CogVideoX base.
+
+    device: None → CUDA if available, else CPU. dtype: None → bfloat16 on CUDA, float32 on CPU.
+    offload: "none" (all on ``device``), "model" (model CPU offload) or "sequential" (sequential CPU
+    offload); the offload modes need CUDA.
+    """
+    from gsdit.dit.checkpoint import dtype_kwargs
+    from gsdit.dit.pipeline import GSDiTPipeline
+
+    if offload not in OFFLOAD_MODES:
+        raise InputError(f"offload must be one of {OFFLOAD_MODES}, got {offload!r}")
+    device = (
+        torch.device(device)
+        if device is not None
+        else torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    )
+    if isinstance(dtype, str):
+        try:
+            dtype = {"float32": torch.float32, "bfloat16": torch.bfloat16, "float16": torch.float16}[dtype]
+        except KeyError:
+            raise InputError(f"dtype must be float32, bfloat16 or float16, got {dtype!r}") from None
+    dtype = dtype or (torch.bfloat16 if device.type == "cuda" else torch.float32)
+    if offload != "none" and device.type != "cuda":
+        raise InputError(f"offload={offload!r} needs a CUDA device, got {device}")
+    p = Path(dit_path)
+    if not p.exists() and ("/" not in str(dit_path) or str(dit_path).startswith((".", "/"))):
+        raise InputError(f"dit checkpoint {dit_path} does not exist")
+    try:
+        pipe = GSDiTPipeline.from_pretrained(str(dit_path), base_model=base_model, **dtype_kwargs(dtype))
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot load a GS-DiT / CogVideoX pipeline from {dit_path}: {e}") from None
+    if offload == "model":
+        pipe.enable_model_cpu_offload(device=device)
+    elif offload == "sequential":
+        pipe.enable_sequential_cpu_offload(device=device)
+    else:
+        pipe.to(device)
+    if vae_tiling:
+        pipe.enable_vae_tiling()
+    if vae_slicing:
+        pipe.enable_vae_slicing()
+    return pipe
+
+
+def generate_from_guidance(
+    guidance_videos: list[np.ndarray],  # each [F, H, W, 3] uint8, F = 4k+1 (49), H, W multiples of 16
+    dit_path: str | Path,
+    prompt: str | list[str] | None = None,
+    num_inference_steps: int = 50,
+    guidance_scale: float = 6.0,
+    seed: int = 0,
+    offload: str = "none",
+    device: str | torch.device | None = None,
+    dtype: torch.dtype | str | None = None,
+    vae_tiling: bool = False,
+    vae_slicing: bool = False,
+    negative_prompt: str | None = None,
+    progress: bool = False,
+    pipe=None,
+) -> list[np.ndarray]:  # each [F, H, W, 3] uint8
+    """Generate one video per guidance video (render of the pseudo 4D Gaussian field at every frame).
+
+    ``prompt`` is one prompt for all videos or one per video (None: empty prompt). Video i uses the
+    generator seeded ``seed + i``. ``pipe``: an already loaded pipeline (then ``dit_path`` and the loading
+    options are ignored).
+    """
+    if not isinstance(guidance_videos, list | tuple) or not guidance_videos:
+        raise InputError("guidance_videos must be a non-empty list of [F, H, W, 3] uint8 arrays")
+    for i, v in enumerate(guidance_videos):
+        if not isinstance(v, np.ndarray) or v.ndim != 4 or v.shape[-1] != 3 or v.dtype != np.uint8:
+            shape = getattr(v, "shape", None)
+            raise InputError(
+                f"guidance video {i}: expected [F, H, W, 3] uint8, got {shape} {getattr(v, 'dtype', '')}"
+            )
+    prompts = prompt if isinstance(prompt, list | tuple) else [prompt] * len(guidance_videos)
+    if len(prompts) != len(guidance_videos):
+        raise InputError(f"prompt: {len(prompts)} prompts for {len(guidance_videos)} guidance videos")
+    if pipe is None:
+        pipe = load_pipeline(dit_path, device, dtype, offload, vae_tiling, vae_slicing)
+    pipe.set_progress_bar_config(disable=not progress)
+    outs = []
+    for i, (video, text) in enumerate(zip(guidance_videos, prompts, strict=True)):
+        gen = torch.Generator().manual_seed(seed + i)
+        try:
+            frames = pipe(
+                video,
+                prompt=text,
+                negative_prompt=negative_prompt,
+                num_inference_steps=num_inference_steps,
+                guidance_scale=guidance_scale,
+                generator=gen,
+                output_type="np",
+            ).frames[0]
+        except ValueError as e:
+            raise InputError(f"guidance video {i}: {e}") from None
+        outs.append((np.clip(frames, 0.0, 1.0) * 255.0).round().astype(np.uint8))
+        logger.info("generated video %d/%d (%d frames)", i + 1, len(guidance_videos), frames.shape[0])
+    return outs
