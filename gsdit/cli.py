@@ -6,9 +6,11 @@ outputs atomically (nothing half-written is left behind).
 
 from __future__ import annotations
 
+import inspect
 import logging
 import sys
 import time
+import typing
 from enum import Enum
 from pathlib import Path
 
@@ -33,6 +35,12 @@ trajectory_app = typer.Typer(
     help="Camera trajectories: presets and trajectory.json files.", no_args_is_help=True
 )
 app.add_typer(trajectory_app, name="trajectory")
+train_app = typer.Typer(help="Training: GS-DiT (and the D3D-PT tracker).", no_args_is_help=True)
+app.add_typer(train_app, name="train")
+dit_app = typer.Typer(
+    help="GS-DiT data: cache VAE latents and T5 embeddings of training pairs.", no_args_is_help=True
+)
+app.add_typer(dit_app, name="dit")
 
 ARCBALL_DEMO = ["left", "right", "up", "down", "up-left", "up-right", "down-left", "down-right"]
 
@@ -223,8 +231,7 @@ def _edit_mask(path: Path, clip) -> np.ndarray:
     return m
 
 
-@app.command()
-def render(
+def _render_job(
     video: Path = typer.Argument(
         ..., help="Video file, folder of frames, or RGB-D folder (7-Scenes layout)."
     ),
@@ -283,7 +290,8 @@ def render(
     ply: bool = typer.Option(False, "--ply", help="Also write the field at frame 0 as a 3DGS .ply."),
     backend: Backend = typer.Option(Backend.auto, help="Rasterizer backend."),
     overwrite: bool = typer.Option(False, help="Replace a non-gsdit output folder."),
-) -> None:
+    check_clip=None,
+):
     """Render one pseudo 4D Gaussian field of VIDEO along every --trajectory (multi-camera shooting)."""
     from gsdit.field import (
         RigidEdit,
@@ -302,6 +310,8 @@ def render(
     check_output_dir(out, overwrite)
     # 1. The clip: frames, K, optional poses and sensor depth.
     clip = _load_source_clip(video, frames, stride, start, size, resize_mode, fps, fov, intrinsics, pattern)
+    if check_clip is not None:
+        check_clip(clip)
     if poses is not None:
         c2w = load_poses(poses)
         idx = (clip.meta or {}).get("frame_indices")
@@ -378,10 +388,129 @@ def render(
         save_field(field, out / "field.npz")
     if ply:
         export_ply(field, out / "field_t0.ply", t=0)
+    return clip, result, t0
+
+
+def _as_command(func, source, extra: tuple[tuple, ...] = ()):
+    """Give ``func(**options)`` the CLI options of ``source`` (without its internal hooks) plus ``extra``.
+
+    typer reads parameters from ``__signature__`` and their types from ``__annotations__``.
+    """
+    hints = typing.get_type_hints(source)
+    params = [
+        p.replace(annotation=hints[n])
+        for n, p in inspect.signature(source).parameters.items()
+        if n != "check_clip"
+    ]
+    params += [
+        inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for n, a, d in extra
+    ]
+    func.__signature__ = inspect.Signature(params)
+    func.__annotations__ = {p.name: p.annotation for p in params}
+    return func
+
+
+def render(**options) -> None:
+    """Render one pseudo 4D Gaussian field of VIDEO along every --trajectory (multi-camera shooting)."""
+    clip, result, t0 = _render_job(**options)
     _print_cameras(result)
     console.print(
-        f"render: {len(result.cameras)} cameras written to {out}/ in {time.perf_counter() - t0:.1f} s"
+        f"render: {len(result.cameras)} cameras written to {result.out_dir}/ "
+        f"in {time.perf_counter() - t0:.1f} s"
     )
+
+
+app.command()(_as_command(render, _render_job))
+
+_GENERATE_OPTIONS = (
+    (
+        "dit",
+        str,
+        typer.Option(..., help="GS-DiT checkpoint dir or hub id (or a CogVideoX base: widened, untrained)."),
+    ),
+    ("prompt", str, typer.Option("", help="Text prompt (default: empty).")),
+    ("negative_prompt", str | None, typer.Option(None, help="Negative prompt for classifier-free guidance.")),
+    ("steps", int, typer.Option(50, help="Denoising steps.")),
+    (
+        "guidance_scale",
+        float,
+        typer.Option(6.0, help="CFG weight on the text; the render conditions both branches."),
+    ),
+    ("seed", int, typer.Option(0, help="Seed (camera i uses seed + i).")),
+    (
+        "offload",
+        str,
+        typer.Option("none", help="CPU offload: none, model (24 GB cards, with --vae-tiling), sequential."),
+    ),
+    ("vae_tiling", bool, typer.Option(False, help="Decode the VAE in spatial tiles (lower peak memory).")),
+    ("vae_slicing", bool, typer.Option(False, help="Decode the VAE one video at a time.")),
+    ("device", str | None, typer.Option(None, help="cpu, cuda, cuda:1 (default: cuda if available).")),
+    ("dtype", str | None, typer.Option(None, help="float32, bfloat16 (default: bfloat16 on CUDA).")),
+)
+
+
+def check_generate_clip(clip) -> None:
+    """GS-DiT's VAE needs 8k+1 frames (4 frames a latent, an even latent count), sizes divisible by 16."""
+    T, H, W = clip.num_frames, clip.height, clip.width
+    if (T - 1) % 8 != 0:
+        raise InputError(
+            f"GS-DiT needs 8k+1 frames (9, 17, ..., 49); the clip has {T}: "
+            f"pass --frames {8 * ((T - 1) // 8) + 1}"
+        )
+    if H % 16 or W % 16:
+        raise InputError(
+            f"GS-DiT needs a height and width divisible by 16; the clip is {H}x{W}: pass --size 320x512"
+        )
+
+
+def generate(**options) -> None:
+    """Render VIDEO along every --trajectory and repair each guidance video with GS-DiT."""
+    from gsdit.dit.generate import generate_from_guidance, load_pipeline
+    from gsdit.io.atomic import atomic_path
+    from gsdit.io.contact_sheet import save_contact_sheet
+    from gsdit.io.video import read_video, write_video
+
+    dit = {name: options.pop(name) for name, _, _ in _GENERATE_OPTIONS}
+    # 1. The weights first: a missing checkpoint fails before minutes of rendering.
+    pipe = load_pipeline(
+        dit["dit"],
+        device=dit["device"],
+        dtype=dit["dtype"],
+        offload=dit["offload"],
+        vae_tiling=dit["vae_tiling"],
+        vae_slicing=dit["vae_slicing"],
+    )
+    # 2. The guidance videos (the output folder of `gsdit render`).
+    clip, result, t0 = _render_job(**options, check_clip=check_generate_clip)
+    # 3. GS-DiT on every camera, written next to its guidance video.
+    rows = [("input", clip.frames)]
+    with make_progress() as progress:
+        task = progress.add_task("GS-DiT", total=len(result.cameras))
+        for i, cam in enumerate(result.cameras):
+            guidance, _ = read_video(cam.folder / "guidance.mp4")
+            (video,) = generate_from_guidance(
+                [guidance[:, : clip.height, : clip.width]],
+                dit["dit"],
+                prompt=dit["prompt"],
+                num_inference_steps=dit["steps"],
+                guidance_scale=dit["guidance_scale"],
+                seed=dit["seed"] + i,
+                negative_prompt=dit["negative_prompt"],
+                pipe=pipe,
+            )
+            write_video(cam.folder / "generated.mp4", video, clip.fps)
+            rows += [(f"{cam.name} (render)", guidance), (f"{cam.name} (GS-DiT)", video)]
+            progress.advance(task)
+    with atomic_path(result.out_dir / "generated_contact_sheet.png") as tmp:
+        save_contact_sheet(tmp, rows)
+    _print_cameras(result)
+    console.print(
+        f"generate: {len(result.cameras)} cameras written to {result.out_dir}/ "
+        f"in {time.perf_counter() - t0:.1f} s"
+    )
+
+
+app.command()(_as_command(generate, _render_job, _GENERATE_OPTIONS))
 
 
 @app.command("depth")
@@ -417,6 +546,66 @@ def depth_cmd(
     d = load_depth(model, clip, kind=kind, median_depth=median_depth, device=device, batch_size=batch_size)
     save_depth(out, d)
     console.print(f"depth: {d.shape[0]} frames {d.shape[2]}x{d.shape[1]} written to {out}")
+
+
+def _parse_overrides(items: list[str]) -> dict[str, str]:
+    overrides = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"--set expects FIELD=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        overrides[k.strip()] = v.strip()
+    return overrides
+
+
+@train_app.command("dit")
+def train_dit_cmd(
+    config: str = typer.Option("tiny-cpu", help="Preset (tiny-cpu, paper) or a YAML/JSON config file."),
+    set_: list[str] = typer.Option([], "--set", help="Override a config field: FIELD=VALUE (repeatable)."),
+    resume: str | None = typer.Option(None, help="Run folder or checkpoint to continue (same next losses)."),
+) -> None:
+    """Train GS-DiT with accelerate (`accelerate launch -m gsdit.cli train dit ...` for many GPUs).
+
+    The config fields are listed by `python -m gsdit.dit.train --help`.
+    """
+    from gsdit.dit.train import train_dit
+
+    overrides = _parse_overrides(set_)
+    if resume:
+        overrides["resume"] = resume
+    run = train_dit(config, overrides)
+    console.print(f"train dit: run written to {run}/ (loss curve: {run}/loss_curve.png)")
+
+
+@dit_app.command("prepare")
+def dit_prepare_cmd(
+    pairs: Path = typer.Option(..., help="Folder of NAME/video.mp4, NAME/guidance.mp4, NAME/caption.txt."),
+    out: Path = typer.Option(..., help="Cache folder to write (latents and text embeddings)."),
+    model: str = typer.Option(
+        ..., help="CogVideoX base or GS-DiT directory / hub id whose VAE and T5 encode."
+    ),
+    frames: int = typer.Option(49, help="Frames per sample (8k+1)."),
+    height: int | None = typer.Option(None, help="Resize and crop to this height (default: keep)."),
+    width: int | None = typer.Option(None, help="Resize and crop to this width (default: keep)."),
+    guidance_source: str = typer.Option("render", help="render, inpaint-a (40% masks) or inpaint-b (grid)."),
+    device: str = typer.Option("cpu", help="cpu or cuda."),
+    overwrite: bool = typer.Option(False, help="Replace an existing cache."),
+) -> None:
+    """Encode training pairs once with the VAE and the text encoder, for `gsdit train dit`."""
+    from gsdit.dit.data import prepare_dataset
+
+    path = prepare_dataset(
+        pairs,
+        out,
+        model,
+        num_frames=frames,
+        height=height,
+        width=width,
+        guidance_source=guidance_source,
+        device=device,
+        overwrite=overwrite,
+    )
+    console.print(f"dit prepare: cache written to {path}")
 
 
 @trajectory_app.command("preview")

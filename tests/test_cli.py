@@ -204,3 +204,39 @@ def test_depth_command_with_a_tiny_model(tmp_path, capsys):
         ["depth", tmp_path / "v.mp4", "--model", tmp_path / "nomodel", "--out", tmp_path / "x.npz"], capsys
     )
     assert code == 2 and not (tmp_path / "x.npz").exists()
+
+
+def test_generate_end_to_end_with_a_tiny_gsdit(small_clip, tmp_path, capsys):
+    """`gsdit generate` chains field → render → GS-DiT (tiny random weights: the output is noise)."""
+    from gsdit.dit.tiny import save_tiny_gsdit
+
+    d, r = small_clip
+    dit = save_tiny_gsdit(tmp_path / "tiny_dit")
+    out = tmp_path / "gen"
+    base = ["generate", d / "clip.mp4", "--depth", d / "depth.npy", "-t", "static", "-t", "orbit:left:10"]
+    code, _, err = run([*base, "--dit", dit, "--steps", 2, "--out", out], capsys)
+    assert code == 0, err
+    for cam in ("static", "orbit-left-10"):
+        gen, _ = read_video(out / cam / "generated.mp4")
+        assert gen.shape == (9, 64, 96, 3)
+    assert (out / "generated_contact_sheet.png").exists()
+    # No weights: a one-line error naming the option, before any rendering.
+    out2 = tmp_path / "gen2"
+    code, _, err = run([*base, "--dit", tmp_path / "nothing", "--out", out2], capsys)
+    assert code == 2 and "nothing" in err and not out2.exists()
+    code, _, err = run([*base[:2], "--depth", d / "depth.npy", "-t", "static", "--out", out2], capsys)
+    assert code == 2 and "--dit" in err and not out2.exists()
+    # GS-DiT's VAE needs 8k+1 frames.
+    code, _, err = run([*base, "--dit", dit, "--frames", 7, "--out", out2], capsys)
+    assert code == 2 and "--frames 1" in err and not out2.exists()
+
+
+def test_train_dit_command_runs_a_tiny_preset(tmp_path, capsys):
+    argv = ["train", "dit", "--config", "tiny-cpu", "--set", f"output_dir={tmp_path}", "--set", "run_name=t"]
+    argv += ["--set", "max_train_steps=3", "--set", "final_sample=false"]
+    code, stdout, err = run(argv, capsys)
+    assert code == 0, err
+    rows = (tmp_path / "t" / "logs" / "train_log.csv").read_text().strip().splitlines()
+    assert len(rows) >= 4 and (tmp_path / "t" / "loss_curve.png").exists()
+    code, _, err = run(["train", "dit", "--config", "nope"], capsys)
+    assert code == 2 and "nope" in err
