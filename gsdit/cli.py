@@ -608,6 +608,54 @@ def dit_prepare_cmd(
     console.print(f"dit prepare: cache written to {path}")
 
 
+@dit_app.command("pairs")
+def dit_pairs_cmd(
+    out: Path = typer.Option(
+        ..., help="Folder of training pairs to write (NAME/video.mp4, guidance.mp4, caption.txt)."
+    ),
+    synth: int = typer.Option(0, help="Number of synthetic pairs (exact tracks; training seeds only)."),
+    clips: Path | None = typer.Option(
+        None, help="Folder of NAME/video.mp4 + NAME/depth.npz [+ caption.txt]."
+    ),
+    field_from: FieldFrom = typer.Option(
+        FieldFrom.tracks, help="Synthetic pairs: exact tracks or depth lifting."
+    ),
+    frames: int = typer.Option(49, help="Frames per pair (8k+1)."),
+    size: str = typer.Option("320x512", help="HEIGHTxWIDTH."),
+    backend: Backend = typer.Option(Backend.auto, help="Rasterizer backend."),
+) -> None:
+    """Render pseudo 4D Gaussian fields of training clips with their own cameras: GS-DiT's training pairs."""
+    from gsdit.dit.pairs import build_clip_pairs, build_synth_pairs
+
+    if synth <= 0 and clips is None:
+        raise InputError("pass --synth N and/or --clips DIR")
+    h, w = parse_size(size)
+    with make_progress() as progress:
+        if synth > 0:
+            task = progress.add_task("synthetic pairs", total=synth)
+            build_synth_pairs(
+                out,
+                synth,
+                frames,
+                h,
+                w,
+                field_from.value,
+                backend=backend.value,
+                on_pair=lambda i: progress.update(task, completed=i + 1),
+            )
+        if clips is not None:
+            task = progress.add_task("clip pairs", total=None)
+            build_clip_pairs(
+                clips,
+                out,
+                frames,
+                (h, w),
+                backend=backend.value,
+                on_pair=lambda i: progress.update(task, completed=i + 1),
+            )
+    console.print(f"dit pairs: written to {out}/ (next: gsdit dit prepare --pairs {out} ...)")
+
+
 @trajectory_app.command("preview")
 def trajectory_preview(
     spec: list[str] = typer.Argument(
