@@ -42,9 +42,6 @@ dit_app = typer.Typer(
 )
 app.add_typer(dit_app, name="dit")
 
-ARCBALL_DEMO = ["left", "right", "up", "down", "up-left", "up-right", "down-left", "down-right"]
-
-
 class FieldFrom(str, Enum):
     depth = "depth"
     tracks = "tracks"
@@ -127,7 +124,7 @@ def demo(
     overwrite: bool = typer.Option(False, help="Replace a non-gsdit output folder."),
 ) -> None:
     """Re-shoot a synthetic dynamic scene with the 8 arcball cameras of the paper plus a dolly zoom."""
-    from gsdit.camera import make_trajectory
+    from gsdit.camera import ARCBALL_DIRECTIONS, make_trajectory
     from gsdit.field import from_depth
     from gsdit.reshoot import reshoot
     from gsdit.synth import make_scene, render_scene, scene_clip
@@ -144,7 +141,7 @@ def demo(
         field = from_depth(clip.frames, clip.depth, clip.K)
         # 3. The paper's evaluation cameras: arcball in 8 directions (30°), and a dolly zoom.
         d0 = subject_depth(clip.depth[0])
-        specs = [f"arcball:{d}" for d in ARCBALL_DEMO] + [f"dolly-zoom:{dolly}"]
+        specs = [f"arcball:{d}" for d in ARCBALL_DIRECTIONS] + [f"dolly-zoom:{dolly}"]
         trajs = [make_trajectory(s, frames, clip.K, w, h, subject_depth=d0) for s in specs]
         # 4. Render every camera and write the output folder.
         result = reshoot(
