@@ -42,6 +42,7 @@ dit_app = typer.Typer(
 )
 app.add_typer(dit_app, name="dit")
 
+
 class FieldFrom(str, Enum):
     depth = "depth"
     tracks = "tracks"
