@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from gsdit.commands import eval_app, synth_app
 from gsdit.errors import InputError
 from gsdit.utils.progress import console, err_console, make_progress
 
@@ -41,6 +42,8 @@ dit_app = typer.Typer(
     help="GS-DiT data: cache VAE latents and T5 embeddings of training pairs.", no_args_is_help=True
 )
 app.add_typer(dit_app, name="dit")
+app.add_typer(eval_app, name="eval")
+app.add_typer(synth_app, name="synth")
 
 
 class FieldFrom(str, Enum):
