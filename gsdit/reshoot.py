@@ -127,13 +127,15 @@ def reshoot(
             log.info("camera %s: coverage %.3f, %.1f s", traj.name, cov, secs)
         # 4. What a person looks at first: the contact sheet and the camera paths.
         save_contact_sheet(tmp / "contact_sheet.png", rows)
+        any_global = any(t.mode == "global" for t in trajectories)
         preview_trajectory(
             list(trajectories),
             tmp / "cameras.png",
             K=clip.K,
             width=clip.width,
             height=clip.height,
-            src_c2w=clip.c2w,
+            src_c2w=clip.c2w if any_global else None,  # relative cameras: drawn in source coordinates
+            title=f"{len(trajectories)} camera{'s' if len(trajectories) > 1 else ''} of {clip.name}",
         )
         result.seconds = time.perf_counter() - t_start
         manifest = {
