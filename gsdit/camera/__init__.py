@@ -11,7 +11,9 @@ from gsdit.camera.intrinsics import (
     default_K,
     fov_from_K,
     load_K,
+    pixel_grid,
     scale_K,
+    unproject,
     validate_K,
 )
 from gsdit.camera.presets import (
@@ -36,6 +38,8 @@ from gsdit.camera.se3 import (
 from gsdit.camera.trajectory import Trajectory, load_trajectory, save_trajectory, validate_trajectory
 
 __all__ = [
+    "pixel_grid",
+    "unproject",
     "DEFAULT_FOV_DEG",
     "K_from_fov",
     "default_K",

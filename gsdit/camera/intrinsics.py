@@ -26,6 +26,8 @@ __all__ = [
     "load_K",
     "validate_K",
     "fov_from_K",
+    "pixel_grid",
+    "unproject",
 ]
 
 DEFAULT_FOV_DEG = 60.0
@@ -228,3 +230,20 @@ def load_K(
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise InputError(f"cannot read intrinsics from {where}: {msg}") from None
     return validate_K(np.asarray(K, dtype=np.float64), where=where, width=width, height=height)
+
+
+def pixel_grid(height: int, width: int, dtype=np.float64) -> np.ndarray:  # [H, W, 2]
+    """Continuous coordinates (x, y) = (j + 0.5, i + 0.5) of every pixel centre (DESIGN.md)."""
+    ys, xs = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
+    return np.stack([xs, ys], axis=-1).astype(dtype)
+
+
+def unproject(
+    xy: np.ndarray,  # [..., 2] continuous image coordinates
+    depth: np.ndarray,  # [...] z in metres
+    K: np.ndarray,  # [3, 3]
+) -> np.ndarray:  # [..., 3] camera coordinates
+    """X = z · K⁻¹ [x, y, 1]ᵀ (K without skew)."""
+    x = (xy[..., 0] - K[0, 2]) / K[0, 0] * depth
+    y = (xy[..., 1] - K[1, 2]) / K[1, 1] * depth
+    return np.stack([x, y, depth], axis=-1)

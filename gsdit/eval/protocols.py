@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from gsdit.camera.intrinsics import unproject
 from gsdit.errors import InputError
 from gsdit.eval.constants import (
     BENCHMARK_SYNTH_FRAMES,
@@ -158,12 +159,6 @@ def _eval_intrinsics(K: np.ndarray, H: int, W: int) -> np.ndarray:  # [4] at TAP
 
     _, factor = tapvid3d_eval_scale(H, W)
     return np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]], dtype=np.float64) * factor
-
-
-def _unproject(xy: np.ndarray, z: np.ndarray, K: np.ndarray) -> np.ndarray:  # [..., 2], [...] -> [..., 3]
-    x = (xy[..., 0] - K[0, 2]) / K[0, 0] * z
-    y = (xy[..., 1] - K[1, 2]) / K[1, 1] * z
-    return np.stack([x, y, z], axis=-1)
 
 
 def _dense_video(name, frames, depth, K, tracks, valid_q, num_queries, seed, meta) -> EvalVideo:
@@ -363,7 +358,7 @@ def evaluate_video(
         out["tapvid"] = _floats(m)
     # 2. 3D TAPVid-3D metrics on camera-frame points.
     if video.gt_xyz is not None:
-        pred_xyz = _unproject(pred.xy.astype(np.float64), pred.depth.astype(np.float64), video.K)
+        pred_xyz = unproject(pred.xy.astype(np.float64), pred.depth.astype(np.float64), video.K)
         qp = np.stack([video.query_t.astype(np.float64), video.query_xy[:, 1], video.query_xy[:, 0]], -1)
         # The official median scaling, and (for metric-depth inputs) no scaling at all: a 2 % global
         # scale change already moves points at 2.5 m by more than the 1–4 px radii.

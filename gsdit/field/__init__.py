@@ -1,6 +1,6 @@
 """Pseudo 4D Gaussian fields: build (from depth or tracks), edit, save, export, render."""
 
-from gsdit.field.builders import DEFAULT_SCALE_PX, from_depth, from_reference_frame, from_tracks, unproject
+from gsdit.field.builders import DEFAULT_SCALE_PX, from_depth, from_reference_frame, from_tracks
 from gsdit.field.edit import RigidEdit, apply_rigid_edit
 from gsdit.field.field import FrameGaussians, PseudoGaussianField, load_field, save_field
 from gsdit.field.ply import export_ply, read_ply
@@ -21,5 +21,4 @@ __all__ = [
     "read_ply",
     "render_field",
     "save_field",
-    "unproject",
 ]

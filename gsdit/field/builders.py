@@ -13,31 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from gsdit.camera.intrinsics import pixel_grid, unproject
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
 from gsdit.tracking.tracks import Tracks
 
-__all__ = ["pixel_grid", "unproject", "from_depth", "from_tracks", "from_reference_frame", "DEFAULT_SCALE_PX"]
+__all__ = ["from_depth", "from_tracks", "from_reference_frame", "DEFAULT_SCALE_PX"]
 
 DEFAULT_SCALE_PX = 0.6
-
-
-def pixel_grid(height: int, width: int) -> np.ndarray:  # [H, W, 2]
-    """Continuous coordinates (x, y) of the pixel centres: (j + 0.5, i + 0.5)."""
-    ys, xs = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
-    return np.stack([xs, ys], axis=-1).astype(np.float64)
-
-
-def unproject(
-    xy: np.ndarray,  # [..., 2] continuous image coordinates
-    depth: np.ndarray,  # [...] z in metres
-    K: np.ndarray,  # [3, 3]
-) -> np.ndarray:  # [..., 3] camera coordinates
-    """X = z · K⁻¹ [x, y, 1]ᵀ."""
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    x = (xy[..., 0] - cx) / fx * depth
-    y = (xy[..., 1] - cy) / fy * depth
-    return np.stack([x, y, depth], axis=-1)
 
 
 def _valid(depth: np.ndarray) -> np.ndarray:

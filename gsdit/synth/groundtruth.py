@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gsdit.camera.intrinsics import pixel_grid
 from gsdit.errors import InputError
 from gsdit.synth.raycast import raycast_pixels
 from gsdit.synth.scene import Scene
@@ -85,8 +86,7 @@ def scene_intrinsics(scene: Scene, height: int | None = None, width: int | None 
 
 def pixel_centres(height: int, width: int) -> np.ndarray:  # [H·W, 2] (x, y), row-major
     """Continuous coordinates (j + 0.5, i + 0.5) of every pixel centre, row by row."""
-    ys, xs = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
-    return np.stack([xs.ravel(), ys.ravel()], axis=-1)
+    return pixel_grid(height, width).reshape(-1, 2)
 
 
 def _resolve_cameras(scene, c2w, K, times, height, width):

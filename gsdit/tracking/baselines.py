@@ -30,6 +30,7 @@ import logging
 import cv2
 import numpy as np
 
+from gsdit.camera.intrinsics import pixel_grid
 from gsdit.errors import InputError
 from gsdit.tracking.tracks import Tracks
 
@@ -39,7 +40,6 @@ __all__ = [
     "FB_BETA",
     "InitTracker",
     "DISTracker",
-    "pixel_grid",
     "sample_bilinear",
     "sample_nearest",
 ]
@@ -50,11 +50,6 @@ DIS_PRESET = cv2.DISOPTICAL_FLOW_PRESET_MEDIUM
 """DIS preset of the ``dis`` baseline (MEDIUM: 3 px patches, finest scale 1; see OpenCV's DIS docs)."""
 FB_ALPHA = 0.01
 FB_BETA = 0.5  # px²
-
-
-def pixel_grid(height: int, width: int) -> np.ndarray:  # [H, W, 2] float32 pixel centres (x, y)
-    ys, xs = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
-    return np.stack([xs, ys], axis=-1).astype(np.float32)
 
 
 def sample_bilinear(
@@ -121,7 +116,7 @@ class InitTracker:
 
     def track(self, query_frame: int = 0) -> Tracks:
         T, H, W = self.frames.shape[:3]
-        grid = pixel_grid(H, W)
+        grid = pixel_grid(H, W, np.float32)
         d_q = np.ones((H, W), np.float32) if self.depth is None else self.depth[query_frame]
         return Tracks(
             xy=np.broadcast_to(grid, (T, H, W, 2)).copy(),
@@ -167,7 +162,7 @@ class DISTracker:
         xy = np.empty((T, H, W, 2), np.float32)
         vis = np.empty((T, H, W), bool)
         dep = np.empty((T, H, W), np.float32)
-        xy[q] = pixel_grid(H, W)
+        xy[q] = pixel_grid(H, W, np.float32)
         vis[q] = True
         if self.depth is None:
             dep[q] = 1.0
