@@ -26,6 +26,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
+from gsdit.io.npz import read_npz
 
 __all__ = ["PseudoGaussianField", "FrameGaussians", "save_field", "load_field"]
 
@@ -135,24 +136,14 @@ def save_field(field: PseudoGaussianField, path: str | os.PathLike, compress: bo
 def load_field(path: str | os.PathLike) -> PseudoGaussianField:
     """Read ``field.npz``; a missing key or a wrong shape raises :class:`InputError`."""
     required = {"positions", "colors", "scales", "opacities", "K", "image_size", "source"}
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = required - set(z.files)
-            if missing:
-                raise InputError(f"{path}: not a field.npz file (missing {', '.join(sorted(missing))})")
-            return PseudoGaussianField(
-                positions=z["positions"],
-                colors=z["colors"],
-                scales=z["scales"],
-                opacities=z["opacities"],
-                K=z["K"],
-                image_size=tuple(int(v) for v in z["image_size"]),
-                source=str(z["source"]),
-                alive=z["alive"] if "alive" in z.files else None,
-            )
-    except FileNotFoundError:
-        raise InputError(f"field file not found: {path}") from None
-    except (OSError, ValueError) as e:
-        if isinstance(e, InputError):
-            raise
-        raise InputError(f"{path}: cannot read field ({e})") from None
+    z = read_npz(path, required, "field.npz")
+    return PseudoGaussianField(
+        positions=z["positions"],
+        colors=z["colors"],
+        scales=z["scales"],
+        opacities=z["opacities"],
+        K=z["K"],
+        image_size=tuple(int(v) for v in z["image_size"]),
+        source=str(z["source"]),
+        alive=z.get("alive"),
+    )

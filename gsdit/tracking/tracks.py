@@ -9,6 +9,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
+from gsdit.io.npz import read_npz
 
 __all__ = ["Tracks", "save_tracks", "load_tracks"]
 
@@ -74,21 +75,11 @@ def save_tracks(tracks: Tracks, path: str | os.PathLike) -> None:
 
 def load_tracks(path: str | os.PathLike) -> Tracks:
     """Read ``tracks.npz``; a missing key or a wrong shape raises :class:`InputError`."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = {"xy", "depth", "visible"} - set(z.files)
-            if missing:
-                raise InputError(f"{path}: not a tracks.npz file (missing {', '.join(sorted(missing))})")
-            return Tracks(
-                xy=z["xy"],
-                depth=z["depth"],
-                visible=z["visible"],
-                query_frame=int(z["query_frame"]) if "query_frame" in z.files else 0,
-                K=z["K"] if "K" in z.files else None,
-            )
-    except FileNotFoundError:
-        raise InputError(f"tracks file not found: {path}") from None
-    except (OSError, ValueError) as e:
-        if isinstance(e, InputError):
-            raise
-        raise InputError(f"{path}: cannot read tracks ({e})") from None
+    z = read_npz(path, {"xy", "depth", "visible"}, "tracks.npz")
+    return Tracks(
+        xy=z["xy"],
+        depth=z["depth"],
+        visible=z["visible"],
+        query_frame=int(z["query_frame"]) if "query_frame" in z else 0,
+        K=z.get("K"),
+    )
