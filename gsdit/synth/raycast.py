@@ -203,6 +203,21 @@ def _shade_pixel(
     return t, m, l0, l1, l2, r * s, g * s, b * s
 
 
+@nb.njit(cache=True, inline="always")
+def _ray_direction(C, Ki, u, v):
+    """World direction of the ray through (u, v): R · K⁻¹ (u, v, 1), normalised to camera z = 1 so that
+    the ray parameter t is the camera z-depth."""
+    cx = Ki[0, 0] * u + Ki[0, 1] * v + Ki[0, 2]
+    cy = Ki[1, 0] * u + Ki[1, 1] * v + Ki[1, 2]
+    cz = Ki[2, 0] * u + Ki[2, 1] * v + Ki[2, 2]
+    cx /= cz
+    cy /= cz
+    dx = C[0, 0] * cx + C[0, 1] * cy + C[0, 2]
+    dy = C[1, 0] * cx + C[1, 1] * cy + C[1, 2]
+    dz = C[2, 0] * cx + C[2, 1] * cy + C[2, 2]
+    return dx, dy, dz
+
+
 @nb.njit(cache=True, parallel=True)
 def _render_kernel(
     c2w,  # [T, 4, 4]
@@ -234,15 +249,7 @@ def _render_kernel(
         v = i + 0.5
         for j in range(W):
             u = j + 0.5
-            # d_c = K⁻¹ (u, v, 1), normalised to z = 1 so that t is the camera z-depth.
-            cx = Ki[0, 0] * u + Ki[0, 1] * v + Ki[0, 2]
-            cy = Ki[1, 0] * u + Ki[1, 1] * v + Ki[1, 2]
-            cz = Ki[2, 0] * u + Ki[2, 1] * v + Ki[2, 2]
-            cx /= cz
-            cy /= cz
-            dx = C[0, 0] * cx + C[0, 1] * cy + C[0, 2]
-            dy = C[1, 0] * cx + C[1, 1] * cy + C[1, 2]
-            dz = C[2, 0] * cx + C[2, 1] * cy + C[2, 2]
+            dx, dy, dz = _ray_direction(C, Ki, u, v)
             t, m, l0, l1, l2, r, g, b = _shade_pixel(
                 C[0, 3], C[1, 3], C[2, 3], dx, dy, dz, pix[f], P, kinds, dims, inward,
                 tex_seed, tex_scale, palettes, npal, light, ambient,
@@ -263,14 +270,7 @@ def _points_kernel(C, Ki, uv, poses, kinds, dims, inward, out_t, out_ids, out_lo
     for n in nb.prange(uv.shape[0]):
         u = uv[n, 0]
         v = uv[n, 1]
-        cx = Ki[0, 0] * u + Ki[0, 1] * v + Ki[0, 2]
-        cy = Ki[1, 0] * u + Ki[1, 1] * v + Ki[1, 2]
-        cz = Ki[2, 0] * u + Ki[2, 1] * v + Ki[2, 2]
-        cx /= cz
-        cy /= cz
-        dx = C[0, 0] * cx + C[0, 1] * cy + C[0, 2]
-        dy = C[1, 0] * cx + C[1, 1] * cy + C[1, 2]
-        dz = C[2, 0] * cx + C[2, 1] * cy + C[2, 2]
+        dx, dy, dz = _ray_direction(C, Ki, u, v)
         t, m, l0, l1, l2, _, _, _ = _trace(C[0, 3], C[1, 3], C[2, 3], dx, dy, dz, poses, kinds, dims, inward)
         out_t[n] = t if m >= 0 else 0.0
         out_ids[n] = m
