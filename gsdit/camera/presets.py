@@ -187,13 +187,7 @@ def static(num_frames: int) -> Trajectory:
 
 
 def _number(text: str, spec: str, what: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(f"camera preset '{spec}': {what} must be a number, got '{text}'") from None
-    if not math.isfinite(v):
-        raise InputError(f"camera preset '{spec}': {what} must be finite, got '{text}'")
-    return v
+    return _check_finite(text, f"camera preset '{spec}': {what}")
 
 
 def make_trajectory(

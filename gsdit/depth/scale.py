@@ -75,6 +75,15 @@ def _scale_to_median(z: np.ndarray, valid: np.ndarray, median_depth: float, ref_
     return z * (median_depth / float(np.median(ref_vals)))
 
 
+def _finite_or_zero(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # float64 values, [T, H, W] bool
+    """A model output in float64 with non-finite values set to 0, and where it was finite."""
+    d = np.asarray(x, dtype=np.float64)
+    valid = np.isfinite(d)
+    if not valid.any():
+        raise InputError("depth model produced no finite value")
+    return np.where(valid, d, 0.0), valid
+
+
 def disparity_to_depth(
     disparity: np.ndarray,  # [T, H, W] affine-invariant disparity of one clip
     median_depth: float = DEFAULT_MEDIAN_DEPTH,
@@ -82,11 +91,7 @@ def disparity_to_depth(
     ref_frame: int = 0,
 ) -> np.ndarray:  # [T, H, W] float32 metres
     """Shift, invert and scale relative disparity with one affine map per clip (module docstring)."""
-    d = np.asarray(disparity, dtype=np.float64)
-    valid = np.isfinite(d)
-    if not valid.any():
-        raise InputError("depth model produced no finite value")
-    d = np.where(valid, d, 0.0)
+    d, valid = _finite_or_zero(disparity)
     shifted = _shift_positive(d, valid, max_depth_ratio)
     z = np.zeros_like(shifted)
     z[valid] = 1.0 / shifted[valid]
@@ -102,11 +107,7 @@ def relative_depth_to_depth(
     ref_frame: int = 0,
 ) -> np.ndarray:  # [T, H, W] float32 metres
     """Shift and scale affine-invariant depth with one affine map per clip (steps 1 and 3)."""
-    d = np.asarray(depth, dtype=np.float64)
-    valid = np.isfinite(d)
-    if not valid.any():
-        raise InputError("depth model produced no finite value")
-    d = np.where(valid, d, 0.0)
+    d, valid = _finite_or_zero(depth)
     z = _scale_to_median(_shift_positive(d, valid, max_depth_ratio), valid, median_depth, ref_frame)
     z[~valid] = 0.0
     return z.astype(np.float32)
