@@ -18,6 +18,7 @@ import numpy as np
 import typer
 
 from gsdit.commands import eval_app, synth_app
+from gsdit.commands.track_cmd import track_command
 from gsdit.errors import InputError
 from gsdit.utils.progress import console, err_console, make_progress
 
@@ -36,7 +37,7 @@ trajectory_app = typer.Typer(
     help="Camera trajectories: presets and trajectory.json files.", no_args_is_help=True
 )
 app.add_typer(trajectory_app, name="trajectory")
-train_app = typer.Typer(help="Training: GS-DiT (and the D3D-PT tracker).", no_args_is_help=True)
+train_app = typer.Typer(help="Training: GS-DiT and the D3D-PT tracker.", no_args_is_help=True)
 app.add_typer(train_app, name="train")
 dit_app = typer.Typer(
     help="GS-DiT data: cache VAE latents and T5 embeddings of training pairs.", no_args_is_help=True
@@ -512,6 +513,7 @@ def generate(**options) -> None:
 
 
 app.command()(_as_command(generate, _render_job, _GENERATE_OPTIONS))
+app.command("track")(track_command)
 
 
 @app.command("depth")
@@ -576,6 +578,39 @@ def train_dit_cmd(
         overrides["resume"] = resume
     run = train_dit(config, overrides)
     console.print(f"train dit: run written to {run}/ (loss curve: {run}/loss_curve.png)")
+
+
+@train_app.command("tracker")
+def train_tracker_cmd(
+    config: str = typer.Option("cpu-small", help="Preset: cpu-small (this CPU, ~1 h) or paper (8 GPUs)."),
+    data: Path = typer.Option(
+        Path("/work/data/gsdit-synth-train"), help="Training set folder (`gsdit synth dataset`)."
+    ),
+    out: Path = typer.Option(Path("runs/d3dpt"), help="Run folder; an existing run is resumed."),
+    variant: str = typer.Option("d3dpt", help="d3dpt (depth branch) or rgbd_raft (the ablation)."),
+    set_: list[str] = typer.Option([], "--set", help="Override an option: FIELD=VALUE (JSON values)."),
+) -> None:
+    """Train the D3D-PT tracker with accelerate (`accelerate launch -m gsdit.tracking.train` for many GPUs).
+
+    The options are the fields of gsdit.tracking.train.TrainConfig (steps, lr, crop, iters, ...).
+    """
+    import json
+
+    from gsdit.tracking.train import resolve_config, train_tracker
+
+    overrides: dict = {}
+    for k, v in _parse_overrides(set_).items():
+        try:
+            overrides[k] = json.loads(v)
+        except json.JSONDecodeError:
+            overrides[k] = v
+    if variant not in ("d3dpt", "rgbd_raft"):
+        raise InputError(f"--variant must be d3dpt or rgbd_raft, got {variant!r}")
+    overrides.update(data=str(data), out=str(out), variant=variant)
+    run = train_tracker(resolve_config(config, overrides))
+    console.print(
+        f"train tracker: run written to {run}/ (weights {run}/final.safetensors, loss curve loss_curve.png)"
+    )
 
 
 @dit_app.command("prepare")

@@ -33,8 +33,10 @@ def test_methods_and_errors():
     assert {"init", "dis", "d3dpt"} <= set(available_methods())
     frames = _panning(3)
     depth = np.ones(frames.shape[:3], np.float32)
-    with pytest.raises(MethodUnavailable, match=r"method 'd3dpt' needs trained weights \(issue D3D-PT\)"):
-        track(frames, depth, K)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("GSDIT_WEIGHTS", "/nonexistent-weights-dir")
+        with pytest.raises(MethodUnavailable, match=r"method 'd3dpt' needs trained weights; none at"):
+            track(frames, depth, K)
     assert issubclass(MethodUnavailable, InputError) and issubclass(MethodUnavailable, NotImplementedError)
     with pytest.raises(InputError, match="unknown tracking method 'raft'"):
         track(frames, depth, K, method="raft")

@@ -197,7 +197,8 @@ def test_novel_view_rgbd():
     assert "last frame" in _table_text(novel_view_table(rep))
 
 
-def test_cli_eval(tmp_path):
+def test_cli_eval(tmp_path, monkeypatch):
+    monkeypatch.setenv("GSDIT_WEIGHTS", str(tmp_path / "no-weights"))  # d3dpt without weights
     app = typer.Typer()
     app.add_typer(eval_app, name="eval")
     app.callback()(lambda: None)

@@ -332,3 +332,21 @@ def test_davis_camel():
     full, fps = read_video(folder / "frames", max_frames=2)
     assert full.shape == (2, 480, 854, 3) and fps == 24.0
     assert n >= 8
+
+
+def test_atomic_outputs_get_normal_permissions(tmp_path):
+    """mkstemp/mkdtemp create 0600/0700 temporaries; the renamed outputs get the umask's usual mode."""
+    import os
+
+    from gsdit.io.atomic import atomic_dir, atomic_path
+
+    mask = os.umask(0o022)
+    try:
+        with atomic_path(tmp_path / "a.txt") as tmp:
+            tmp.write_text("x")
+        with atomic_dir(tmp_path / "d") as tmp:
+            (tmp / "f").write_text("y")
+    finally:
+        os.umask(mask)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755

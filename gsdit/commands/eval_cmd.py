@@ -51,6 +51,9 @@ def tracking(
     scaling: str = typer.Option("median", "--scaling", help="TAPVid-3D scaling of the prediction."),
     frames: int = typer.Option(24, "--frames", help="Synth: frames per held-out video (benchmark: 24)."),
     size: int = typer.Option(256, "--size", help="Synth: square frame size (benchmark: 256)."),
+    weights: Path | None = typer.Option(
+        None, "--weights", help="d3dpt: weight file (default: the shipped weights/d3dpt-cpu-small)."
+    ),
 ) -> None:
     """Track a benchmark with METHOD and report 2D TAP-Vid and 3D TAPVid-3D metrics."""
     from gsdit.eval.constants import EVAL_NUM_QUERIES
@@ -65,6 +68,11 @@ def tracking(
         raise InputError(f"--data synth takes no PATH, got {path}")
     if path is not None and not path.exists():
         raise InputError(f"data path not found: {path}")
+    options = {}
+    if weights is not None:
+        if method != "d3dpt":
+            raise InputError(f"--weights is for --method d3dpt, not {method!r}")
+        options["weights"] = weights
     with make_progress() as progress:
         report = eval_tracking(
             method,
@@ -76,6 +84,7 @@ def tracking(
             progress=progress,
             frames=frames,
             size=size,
+            **options,
         )
     _finish(report, json_out, plot, tracking_table(report))
 

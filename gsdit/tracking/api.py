@@ -6,8 +6,9 @@ pixel of the query frame. A method is a factory ``(frames, depth, K, **options) 
 query frames (the sparse benchmark queries of :func:`track_queries` reuse it). New methods are added with
 :func:`register_method`.
 
-Methods: ``"init"`` and ``"dis"`` (:mod:`gsdit.tracking.baselines`); ``"d3dpt"`` is reserved for the
-learned tracker and raises :class:`MethodUnavailable` until it has trained weights. ``depth`` may be
+Methods: ``"init"`` and ``"dis"`` (:mod:`gsdit.tracking.baselines`) and ``"d3dpt"``, the learned tracker
+(:mod:`gsdit.tracking.predictor`; options ``weights``, ``device``, ``batch_size``, ``iters``); it raises
+:class:`MethodUnavailable` when its weights are missing. ``depth`` may be
 None for the baselines (2D-only benchmarks): the tracks then carry a depth of 1 m.
 """
 
@@ -64,12 +65,18 @@ def available_methods() -> dict[str, str]:
 
 
 def _d3dpt(frames, depth, K, **options) -> DenseTracker:
-    raise MethodUnavailable("method 'd3dpt' needs trained weights (issue D3D-PT)")
+    from gsdit.tracking.predictor import D3DPTTracker, default_weights
+    from gsdit.tracking.weights import weight_paths
+
+    weights = options.get("weights")
+    if weights is None and not weight_paths(default_weights())[0].is_file():
+        raise MethodUnavailable(f"method 'd3dpt' needs trained weights; none at {default_weights()}")
+    return D3DPTTracker(frames, depth, K, **options)
 
 
 register_method("init", InitTracker, "zero motion, query-frame depth, always visible (the floor)")
 register_method("dis", DISTracker, "chained OpenCV DIS flow (MEDIUM) with a forward-backward check")
-register_method("d3dpt", _d3dpt, "D3D-PT dense 3D point tracker (needs trained weights)")
+register_method("d3dpt", _d3dpt, "D3D-PT dense 3D point tracker (shipped weights: weights/d3dpt-cpu-small)")
 
 
 def make_tracker(

@@ -1,0 +1,192 @@
+"""Running D3D-PT on a video: initialisation, padding, streaming over target frames, device and precision.
+
+    from gsdit.tracking import D3DPTPredictor
+    pred = D3DPTPredictor.from_pretrained()            # weights/d3dpt-cpu-small (shipped)
+    tracks = pred.track(frames, depth, K, query_frame=0)
+
+or ``gsdit.tracking.track(frames, depth, K, method="d3dpt")``. The reference frame is encoded once; target
+frames are refined ``batch_size`` at a time (:meth:`D3DPTPredictor.iter_track` yields them one batch
+after another), so the network's working memory does not depend on the video length — only the returned
+arrays do. Frames of any size are padded (edge replication) to a multiple of 8, and at least to the
+network's ``min_size`` (64 px with 4 correlation levels), and the results cropped.
+On CUDA the network runs under bfloat16 autocast by default (``dtype``).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from gsdit.errors import InputError
+from gsdit.tracking.init import lk_grid_tracks, nearest_dense
+from gsdit.tracking.model import D3DPT, FACTOR
+from gsdit.tracking.tracks import Tracks
+
+__all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME"]
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_WEIGHTS_NAME = "d3dpt-cpu-small"
+
+
+def default_weights(name: str = DEFAULT_WEIGHTS_NAME) -> Path:
+    """``$GSDIT_WEIGHTS/NAME`` when that variable is set, else the repository's ``weights/NAME``."""
+    root = os.environ.get("GSDIT_WEIGHTS")
+    base = Path(root) if root else Path(__file__).resolve().parents[2] / "weights"
+    return base / name
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_model(path: str, device: str) -> D3DPT:
+    from gsdit.tracking.weights import load_weights
+
+    return load_weights(path, device=device)
+
+
+def _check(frames, depth, K):
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise InputError(f"frames must be uint8 [T,H,W,3], got {frames.dtype} {frames.shape}")
+    T, H, W = frames.shape[:3]
+    if depth is None:
+        depth = np.ones((T, H, W), np.float32)
+    depth = np.asarray(depth, dtype=np.float32)
+    if depth.shape != (T, H, W):
+        raise InputError(f"depth must be [T,H,W] = {(T, H, W)} like the frames, got {depth.shape}")
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+        raise InputError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
+    return frames, depth, K
+
+
+class D3DPTPredictor:
+    """Dense 3D tracks of every query-frame pixel with a trained :class:`D3DPT` network."""
+
+    def __init__(
+        self,
+        model: D3DPT,
+        device: str | torch.device | None = None,
+        dtype: torch.dtype | None = None,  # autocast dtype; default bfloat16 on CUDA, float32 on CPU
+        batch_size: int | None = None,  # target frames per forward; default 8 on CUDA, 2 on CPU
+        iters: int | None = None,  # refinement iterations (default: the model's)
+        init_stride: int = 4,  # grid spacing of the LK initialisation (px)
+    ) -> None:
+        self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        self.model = model.to(self.device).eval()
+        cuda = self.device.type == "cuda"
+        self.dtype = dtype or (torch.bfloat16 if cuda else torch.float32)
+        self.batch_size = int(batch_size or (8 if cuda else 2))
+        if self.batch_size < 1:
+            raise InputError(f"batch_size must be >= 1, got {batch_size}")
+        self.iters = iters
+        self.init_stride = int(init_stride)
+
+    @classmethod
+    def from_pretrained(cls, path: str | os.PathLike | None = None, device=None, **kw) -> D3DPTPredictor:
+        """Load ``path`` (``NAME``, ``NAME.safetensors`` or a folder; default: the shipped weights)."""
+        dev = str(torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu")))
+        p = default_weights() if path is None else Path(path)
+        from gsdit.tracking.weights import weight_paths
+
+        st, _ = weight_paths(p)
+        return cls(_cached_model(str(st.resolve()), dev), device=dev, **kw)
+
+    def _tensor(self, a: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(a)).to(self.device)
+
+    def iter_track(
+        self,
+        frames: np.ndarray,  # [T, H, W, 3] uint8
+        depth: np.ndarray | None,  # [T, H, W] metres (0 = none); None: 2D only (depth 1 m)
+        K: np.ndarray,  # [3, 3]
+        query_frame: int = 0,
+    ) -> Iterator[tuple[list[int], np.ndarray, np.ndarray, np.ndarray]]:
+        """(targets, xy [b,H,W,2], depth [b,H,W], visible [b,H,W]) batch after batch, query frame first."""
+        frames, depth, K = _check(frames, depth, K)
+        T, H, W = frames.shape[:3]
+        q = int(query_frame)
+        if not 0 <= q < T:
+            raise InputError(f"query_frame {q} outside 0..{T - 1}")
+        grid = np.stack(np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5), -1).astype(np.float32)
+        d_q = np.where(np.isfinite(depth[q]) & (depth[q] > 0), depth[q], 0).astype(np.float32)
+        yield [q], grid[None].copy(), d_q[None].copy(), np.ones((1, H, W), bool)
+        if T == 1:
+            return
+        sparse = lk_grid_tracks(frames, q, stride=self.init_stride)
+        # Pad to a multiple of 8, and at least to the network's minimum size (small videos).
+        ph = max((-H) % FACTOR, self.model.min_size - H)
+        pw = max((-W) % FACTOR, self.model.min_size - W)
+
+        def pad(x: torch.Tensor) -> torch.Tensor:  # [..., H, W] → padded by edge replication
+            if not (ph or pw):
+                return x
+            shape = x.shape
+            y = F.pad(x.reshape(-1, 1, H, W), (0, pw, 0, ph), mode="replicate")
+            return y.reshape(*shape[:-2], H + ph, W + pw)
+
+        def img(ts: list[int]) -> torch.Tensor:
+            return pad(self._tensor(frames[ts]).permute(0, 3, 1, 2).float() / 255.0)
+
+        gy, gx = np.meshgrid(np.arange(H + ph) + 0.5, np.arange(W + pw) + 0.5, indexing="ij")
+        grid_p = torch.from_numpy(np.stack([gx, gy], -1).astype(np.float32)).to(self.device)
+        autocast = torch.autocast(self.device.type, dtype=self.dtype, enabled=self.dtype != torch.float32)
+        with torch.inference_mode(), autocast:
+            ref = self.model.encode_reference(img([q]), pad(self._tensor(depth[[q]])))
+            targets = [t for t in range(T) if t != q]
+            for s in range(0, len(targets), self.batch_size):
+                ts = targets[s : s + self.batch_size]
+                init = np.stack([nearest_dense(sparse, t, H, W) for t in ts])
+                flow = pad(self._tensor(init - grid).permute(0, 3, 1, 2)).permute(0, 2, 3, 1)
+                out = self.model(
+                    ref,
+                    torch.zeros(len(ts), dtype=torch.long, device=self.device),
+                    img(ts),
+                    pad(self._tensor(depth[ts])),
+                    grid_p + flow,
+                    iters=self.iters,
+                )[-1]
+                xy = out["xy"][:, :H, :W].float().cpu().numpy()
+                dep = out["depth"][:, :H, :W].float().cpu().numpy()
+                vis = (out["vis_logit"][:, :H, :W] > 0).cpu().numpy()
+                inside = (xy[..., 0] >= 0) & (xy[..., 0] < W) & (xy[..., 1] >= 0) & (xy[..., 1] < H)
+                yield ts, xy, dep, vis & inside
+
+    def track(
+        self,
+        frames: np.ndarray,
+        depth: np.ndarray | None,
+        K: np.ndarray,
+        query_frame: int = 0,
+        progress=None,  # optional rich Progress
+    ) -> Tracks:
+        """Dense :class:`Tracks` of every pixel of ``query_frame``."""
+        T, H, W = np.shape(frames)[:3]
+        xy = np.empty((T, H, W, 2), np.float32)
+        dep = np.empty((T, H, W), np.float32)
+        vis = np.empty((T, H, W), bool)
+        task = progress.add_task("track d3dpt", total=T) if progress is not None else None
+        for ts, a, b, c in self.iter_track(frames, depth, K, query_frame):
+            xy[ts], dep[ts], vis[ts] = a, b, c
+            if task is not None:
+                progress.update(task, advance=len(ts))
+        return Tracks(
+            xy=xy, depth=dep, visible=vis, query_frame=int(query_frame), K=np.asarray(K, np.float64)
+        )
+
+
+class D3DPTTracker:
+    """The ``method="d3dpt"`` tracker of one video (:func:`gsdit.tracking.track`)."""
+
+    def __init__(self, frames, depth, K, weights=None, device=None, **kw) -> None:
+        self.frames, self.depth, self.K = _check(frames, depth, K)
+        self.predictor = D3DPTPredictor.from_pretrained(weights, device=device, **kw)
+
+    def track(self, query_frame: int = 0) -> Tracks:
+        return self.predictor.track(self.frames, self.depth, self.K, query_frame)

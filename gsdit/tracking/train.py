@@ -1,0 +1,451 @@
+"""Training D3D-PT (and its RGBD-RAFT ablation) with accelerate: this CPU or many GPUs (DDP), unchanged.
+
+    gsdit train tracker --config cpu-small --data /work/data/gsdit-synth-train --out runs/d3dpt
+    accelerate launch --multi_gpu --num_processes 8 -m gsdit.tracking.train \
+        --config paper --data DATA --out RUN
+
+Each sample is one training sequence (:class:`gsdit.tracking.dataset.SynthTrackingDataset`: crop, flip,
+colour jitter and the depth corruptions switched on) with its query frame as the reference and
+``targets`` random other frames. The initial tracks come from the real initialiser
+(:func:`gsdit.tracking.init.dense_init`, chained LK on the augmented frames), so training sees the same
+initialisation errors as inference. The sequence loss over the N iterations (RAFT eq. 7, γ = 0.8)
+
+    L = Σ_i γ^(N−i−1) [ |x_i − x*|₁ (weight 1 visible, ``occluded_weight`` occluded)
+                        + w_v BCE(v_i, v*) + w_d |ℓ_i − log(s·d*)| ]
+
+with d* the exact target depth in the corrupted input's global scale s (the network cannot know the true
+scale of a depth it is given). Run folder::
+
+    RUN/config.json                         the resolved TrainConfig
+    RUN/checkpoints/step-0000500/           model.safetensors, optimizer.pt (tensors only), state.json
+    RUN/train_log.csv                       step, loss, flow/vis/depth terms, EPE, lr, elapsed_s
+    RUN/loss_curve.png
+    RUN/final.safetensors, RUN/final.json   the trained network (load with gsdit.tracking.load_weights)
+
+A run resumes from its newest checkpoint when started again with the same ``--out`` (model, optimiser,
+schedule and data position; the data order is a function of (seed, epoch)).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import logging
+import math
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from gsdit.errors import InputError
+from gsdit.tracking.model import D3DPT, D3DPTConfig
+
+__all__ = [
+    "TrainConfig",
+    "PRESETS",
+    "PairDataset",
+    "sequence_loss",
+    "train_tracker",
+    "plot_loss_curve",
+    "main",
+]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainConfig:
+    variant: str = "d3dpt"
+    data: str = "/work/data/gsdit-synth-train"
+    out: str = "runs/d3dpt"
+    crop: tuple[int, int] = (128, 128)
+    sequences_per_batch: int = 2  # per process
+    targets: int = 4  # target frames per sequence
+    steps: int = 2000
+    lr: float = 4e-4
+    weight_decay: float = 1e-5
+    pct_start: float = 0.05
+    grad_clip: float = 1.0
+    iters: int = 5
+    gamma: float = 0.8
+    occluded_weight: float = 0.5
+    vis_weight: float = 1.0
+    depth_weight: float = 10.0
+    max_flow_error: float = 64.0  # px: per-pixel L1 is clipped here (far out-of-frame points)
+    init_stride: int = 4
+    num_workers: int = 1
+    threads: int = 0  # torch threads on CPU (0: torch's default)
+    save_every: int = 250
+    log_every: int = 10
+    seed: int = 0
+    model: dict = field(default_factory=dict)  # D3DPTConfig overrides
+
+    def __post_init__(self) -> None:
+        self.crop = (int(self.crop[0]), int(self.crop[1]))
+        if self.crop[0] % 8 or self.crop[1] % 8:
+            raise InputError(f"crop must be a multiple of 8, got {self.crop}")
+
+    def model_config(self) -> D3DPTConfig:
+        return D3DPTConfig(**{"variant": self.variant, "iters": self.iters, **self.model})
+
+
+PRESETS: dict[str, dict] = {
+    # What trains here in about an hour per model on 2 cores (benchmarks/results/track.md).
+    "cpu-small": {},
+    # The paper's setting (GS-DiT §4): 512×512 crops, batch 64, lr 1e-4, 500k iterations on 8 GPUs.
+    "paper": dict(
+        crop=(512, 512),
+        sequences_per_batch=2,  # × 4 targets × 8 GPUs = 64 pairs
+        targets=4,
+        steps=500_000,
+        lr=1e-4,
+        iters=12,
+        num_workers=8,
+        save_every=5000,
+        log_every=100,
+        model=dict(feature_dim=256, context_dim=128, hidden_dim=128, motion_dim=128, widths=(64, 96, 128)),
+    ),
+}
+
+
+def _parse_value(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def resolve_config(preset: str, overrides: dict | None = None) -> TrainConfig:
+    if preset not in PRESETS:
+        raise InputError(f"unknown tracker preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    kw = dict(PRESETS[preset])
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    for k, v in (overrides or {}).items():
+        if k not in names:
+            raise InputError(f"unknown tracker training option {k!r}; known: {', '.join(sorted(names))}")
+        kw[k] = v
+    return TrainConfig(**kw)
+
+
+class PairDataset(torch.utils.data.Dataset):
+    """Reference + ``targets`` target frames of each augmented sequence, with LK initial tracks."""
+
+    def __init__(self, cfg: TrainConfig) -> None:
+        from gsdit.tracking.dataset import SynthTrackingDataset
+
+        self.base = SynthTrackingDataset(cfg.data, crop=cfg.crop, augment=True, seed=cfg.seed)
+        self.targets, self.stride, self.seed = cfg.targets, cfg.init_stride, cfg.seed
+
+    def set_epoch(self, epoch: int) -> None:
+        self.base.set_epoch(epoch)
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        from gsdit.tracking.init import dense_init
+
+        it = self.base[index]
+        T = it["frames"].shape[0]
+        q = int(it["query_frame"])
+        rng = np.random.default_rng((self.seed, self.base.epoch, int(index), 1))
+        others = np.array([t for t in range(T) if t != q])
+        tg = np.sort(rng.choice(others, size=min(self.targets, others.size), replace=False))
+        u8 = (it["frames"].permute(0, 2, 3, 1).numpy() * 255).round().astype(np.uint8)
+        init_xy, _ = dense_init(u8, None, q, stride=self.stride, targets=list(tg))
+        tg_t = torch.from_numpy(tg)
+        return {
+            "ref_frame": it["frames"][q],
+            "ref_depth": it["depth"][q],
+            "frames": it["frames"][tg_t],
+            "depth": it["depth"][tg_t],
+            "init_xy": torch.from_numpy(init_xy),
+            "gt_xy": it["tracks_xy"][tg_t],
+            "gt_vis": it["tracks_visible"][tg_t],
+            "gt_depth": it["tracks_depth"][tg_t] * it["depth_scale"],
+        }
+
+
+def sequence_loss(
+    outs: list[dict[str, torch.Tensor]],  # per iteration: xy [B,H,W,2], logd, vis_logit [B,H,W]
+    gt_xy: torch.Tensor,  # [B, H, W, 2]
+    gt_vis: torch.Tensor,  # [B, H, W] bool
+    gt_depth: torch.Tensor,  # [B, H, W] metres in the input depth's scale (0 = unknown)
+    cfg: TrainConfig,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """The γ-weighted sequence loss (module docstring) and its terms at the last iteration."""
+    n = len(outs)
+    vis = gt_vis.to(gt_xy.dtype)
+    wpos = vis + cfg.occluded_weight * (1 - vis)
+    dvalid = torch.isfinite(gt_depth) & (gt_depth > 0)
+    logd_gt = torch.log(torch.where(dvalid, gt_depth, torch.ones_like(gt_depth)))
+    total = gt_xy.new_zeros(())
+    terms: dict[str, float] = {}
+    for i, o in enumerate(outs):
+        w = cfg.gamma ** (n - i - 1)
+        err = (o["xy"] - gt_xy).abs().sum(-1).clamp(max=cfg.max_flow_error)
+        l_flow = (wpos * err).sum() / wpos.sum().clamp_min(1)
+        l_vis = F.binary_cross_entropy_with_logits(o["vis_logit"], vis)
+        derr = (o["logd"] - logd_gt).abs().clamp(max=2.0)
+        l_depth = (derr * dvalid).sum() / dvalid.sum().clamp_min(1)
+        total = total + w * (l_flow + cfg.vis_weight * l_vis + cfg.depth_weight * l_depth)
+        if i == n - 1:
+            with torch.no_grad():
+                epe = torch.linalg.norm(o["xy"] - gt_xy, dim=-1)
+                terms = {
+                    "flow": float(l_flow),
+                    "vis": float(l_vis),
+                    "depth": float(l_depth),
+                    "epe_vis": float((epe * vis).sum() / vis.sum().clamp_min(1)),
+                    "vis_acc": float(((o["vis_logit"] > 0) == gt_vis).float().mean()),
+                }
+    return total, terms
+
+
+class _Step(torch.nn.Module):
+    """Reference encoding + refinement in one forward, so DDP sees every parameter use."""
+
+    def __init__(self, net: D3DPT) -> None:
+        super().__init__()
+        self.net = net
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> list[dict[str, torch.Tensor]]:
+        n, k = batch["frames"].shape[:2]
+        ref = self.net.encode_reference(batch["ref_frame"], batch["ref_depth"])
+        idx = torch.arange(n, device=batch["frames"].device).repeat_interleave(k)
+        return self.net(
+            ref,
+            idx,
+            batch["frames"].flatten(0, 1),
+            batch["depth"].flatten(0, 1),
+            batch["init_xy"].flatten(0, 1),
+            all_iters=True,
+        )
+
+
+_FIELDS = ["step", "loss", "flow", "vis", "depth", "epe_vis", "vis_acc", "lr", "elapsed_s"]
+
+
+def _latest_checkpoint(out: Path) -> Path | None:
+    ckpts = sorted((out / "checkpoints").glob("step-*[0-9]"))
+    return ckpts[-1] if ckpts else None
+
+
+def _save_checkpoint(out: Path, net: D3DPT, opt, sched, step: int, elapsed: float) -> None:
+    from safetensors.torch import save_file
+
+    d = out / "checkpoints" / f"step-{step:07d}"
+    tmp = d.with_name(d.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    save_file(
+        {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()},
+        str(tmp / "model.safetensors"),
+    )
+    torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict()}, tmp / "optimizer.pt")
+    (tmp / "state.json").write_text(json.dumps({"step": step, "elapsed_s": elapsed}) + "\n")
+    shutil.rmtree(d, ignore_errors=True)
+    tmp.rename(d)
+    for old in sorted((out / "checkpoints").glob("step-*[0-9]"))[:-2]:  # keep the last two
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _batches(ds: PairDataset, cfg: TrainConfig, start_step: int, process: int, world: int):
+    """Batches from global step ``start_step`` on; epoch e visits a (seed, e) permutation of the data."""
+    per_step = cfg.sequences_per_batch * world
+    per_epoch = len(ds) // per_step
+    if per_epoch < 1:
+        raise InputError(f"{cfg.data}: {len(ds)} sequences are fewer than one batch ({per_step})")
+    step = start_step
+    while True:
+        epoch, off = divmod(step, per_epoch)
+        ds.set_epoch(epoch)
+        perm = np.random.default_rng((cfg.seed, epoch)).permutation(len(ds))[: per_epoch * per_step]
+        mine = perm.reshape(per_epoch, world, cfg.sequences_per_batch)[off:, process].reshape(-1)
+        loader = torch.utils.data.DataLoader(
+            torch.utils.data.Subset(ds, mine.tolist()),
+            batch_size=cfg.sequences_per_batch,
+            shuffle=False,
+            num_workers=cfg.num_workers,
+            persistent_workers=False,
+        )
+        for batch in loader:
+            yield batch
+            step += 1
+        if step % per_epoch:  # a partial epoch can only end the run
+            return
+
+
+def plot_loss_curve(csv_path: str | Path, png_path: str | Path, title: str = "D3D-PT training") -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from gsdit.io.atomic import atomic_path
+
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise InputError(f"{csv_path}: no rows to plot")
+    step = np.array([int(r["step"]) for r in rows])
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), dpi=110)
+    for ax, key, label in zip(
+        axes,
+        ("loss", "epe_vis", "vis_acc"),
+        ("sequence loss", "EPE of visible points (px)", "visibility accuracy"),
+        strict=True,
+    ):
+        y = np.array([float(r[key]) for r in rows])
+        k = max(1, len(y) // 20)
+        ax.plot(step, y, lw=0.6, alpha=0.4)
+        if len(y) >= k:
+            ax.plot(step[k - 1 :], np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.8)
+        if key != "vis_acc":
+            ax.set_yscale("log")
+        ax.set_xlabel("step")
+        ax.set_title(label)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    png_path = Path(png_path)
+    with atomic_path(png_path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return png_path
+
+
+def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
+    """Train (or resume) the run ``cfg.out``; returns the run folder."""
+    from accelerate import Accelerator
+
+    from gsdit.tracking.weights import save_weights
+
+    accelerator = Accelerator(cpu=not torch.cuda.is_available())
+    if cfg.threads and accelerator.device.type == "cpu":
+        torch.set_num_threads(cfg.threads)
+    out = Path(cfg.out)
+    ds = PairDataset(cfg)
+    if accelerator.is_main_process:
+        out.mkdir(parents=True, exist_ok=True)
+        saved = out / "config.json"
+        doc = dataclasses.asdict(cfg)
+        runtime = ("num_workers", "threads", "save_every", "log_every")  # may change between resumes
+        same = {k: v for k, v in json.loads(json.dumps(doc)).items() if k not in runtime}
+        old = json.loads(saved.read_text()) if saved.is_file() else None
+        if old is not None and {k: v for k, v in old.items() if k not in runtime} != same:
+            raise InputError(f"{out} holds a run with another config; use a new --out or the same options")
+        saved.write_text(json.dumps(doc, indent=2) + "\n")
+    torch.manual_seed(cfg.seed)
+    net = D3DPT(cfg.model_config())
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, eps=1e-8)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt,
+        cfg.lr,
+        total_steps=cfg.steps + 100,
+        pct_start=cfg.pct_start,
+        cycle_momentum=False,
+        anneal_strategy="linear",
+    )
+    start, elapsed0 = 0, 0.0
+    ckpt = _latest_checkpoint(out)
+    if ckpt is not None:
+        from safetensors.torch import load_file
+
+        net.load_state_dict(load_file(str(ckpt / "model.safetensors")), strict=True)
+        st = torch.load(ckpt / "optimizer.pt", weights_only=True)
+        opt.load_state_dict(st["optimizer"])
+        sched.load_state_dict(st["scheduler"])
+        state = json.loads((ckpt / "state.json").read_text())
+        start, elapsed0 = int(state["step"]), float(state["elapsed_s"])
+        logger.info("resuming %s at step %d", out, start)
+    step_module, opt = accelerator.prepare(_Step(net), opt)
+    log_path = out / "train_log.csv"
+    if accelerator.is_main_process and (start == 0 or not log_path.is_file()):
+        with open(log_path, "w", newline="") as f:
+            csv.DictWriter(f, _FIELDS).writeheader()
+    if accelerator.is_main_process and start > 0:  # drop rows logged after the checkpoint
+        with open(log_path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start]
+        with open(log_path, "w", newline="") as f:
+            w = csv.DictWriter(f, _FIELDS)
+            w.writeheader()
+            w.writerows(rows)
+    from gsdit.utils.progress import make_progress
+
+    t0 = time.perf_counter() - elapsed0
+    step = start
+    prog = make_progress(disable=not (progress and accelerator.is_main_process))
+    with prog:
+        task = prog.add_task(f"train {cfg.variant}", total=cfg.steps, completed=start)
+        for batch in _batches(ds, cfg, start, accelerator.process_index, accelerator.num_processes):
+            if step >= cfg.steps:
+                break
+            batch = {k: v.to(accelerator.device) for k, v in batch.items()}
+            outs = step_module(batch)
+            loss, terms = sequence_loss(
+                outs,
+                batch["gt_xy"].flatten(0, 1),
+                batch["gt_vis"].flatten(0, 1),
+                batch["gt_depth"].flatten(0, 1),
+                cfg,
+            )
+            if not math.isfinite(float(loss.detach())):
+                raise RuntimeError(f"non-finite loss at step {step}")
+            opt.zero_grad(set_to_none=True)
+            accelerator.backward(loss)
+            accelerator.clip_grad_norm_(step_module.parameters(), cfg.grad_clip)
+            opt.step()
+            sched.step()
+            step += 1
+            prog.update(task, advance=1, description=f"train {cfg.variant} loss {float(loss.detach()):.3f}")
+            if accelerator.is_main_process and (step % cfg.log_every == 0 or step == cfg.steps):
+                row = {"step": step, "loss": float(loss.detach()), **terms, "lr": sched.get_last_lr()[0]}
+                row["elapsed_s"] = round(time.perf_counter() - t0, 1)
+                with open(log_path, "a", newline="") as f:
+                    csv.DictWriter(f, _FIELDS).writerow({k: row[k] for k in _FIELDS})
+            if accelerator.is_main_process and (step % cfg.save_every == 0 or step == cfg.steps):
+                _save_checkpoint(
+                    out, accelerator.unwrap_model(step_module).net, opt, sched, step, time.perf_counter() - t0
+                )
+                plot_loss_curve(log_path, out / "loss_curve.png", f"{cfg.variant} training ({cfg.data})")
+    accelerator.wait_for_everyone()
+    if accelerator.is_main_process:
+        meta = {
+            "steps": step,
+            "wall_time_s": round(time.perf_counter() - t0, 1),
+            "train_config": dataclasses.asdict(cfg),
+        }
+        save_weights(accelerator.unwrap_model(step_module).net, out / "final", meta=meta)
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--config", default="cpu-small", help=f"preset: {', '.join(PRESETS)}")
+    p.add_argument("--data", help="training set folder (gsdit synth dataset)")
+    p.add_argument("--out", help="run folder (resumed when it exists)")
+    p.add_argument("--variant", choices=["d3dpt", "rgbd_raft"])
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an option")
+    a = p.parse_args(argv)
+    over = {}
+    for kv in a.set:
+        if "=" not in kv:
+            raise InputError(f"--set takes KEY=VALUE, got {kv!r}")
+        k, v = kv.split("=", 1)
+        over[k] = _parse_value(v)
+    for k in ("data", "out", "variant"):
+        if getattr(a, k) is not None:
+            over[k] = getattr(a, k)
+    logging.basicConfig(level=logging.INFO)
+    train_tracker(resolve_config(a.config, over))
+
+
+if __name__ == "__main__":
+    main()
