@@ -243,6 +243,33 @@ def _inputs(H: int, W: int, B: int = 2, seed: int = 5):
     return ref_frames, ref_depth, frames, depth, init_xy
 
 
+def _initial_depth(init_xy, depth, ref_depth):
+    """Target depth of the pixel containing the initial track where it is inside, else D_q(x_q)."""
+    xy, d, dq = init_xy.numpy(), depth.numpy(), ref_depth.numpy()[0]
+    B, H, W = d.shape
+    out = np.empty((B, H, W), np.float32)
+    for b in range(B):
+        for i in range(H):
+            for j in range(W):
+                x, y = xy[b, i, j]
+                inside = 0 <= x < W and 0 <= y < H
+                out[b, i, j] = d[b, int(np.floor(y)), int(np.floor(x))] if inside else dq[i, j]
+    return torch.from_numpy(out)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_fresh_model_returns_initial_tracks_reference_depth(variant):
+    """The paper's depth initialisation (depth_init="reference"): d_t = D_q(x_q) exactly."""
+    model = _tiny(variant, depth_init="reference")
+    H, W, B = 32, 40, 2
+    ref_frames, ref_depth, frames, depth, init_xy = _inputs(H, W, B)
+    with torch.no_grad():
+        ref = model.encode_reference(ref_frames, ref_depth)
+        o = model(ref, torch.zeros(B, dtype=torch.long), frames, depth, init_xy, iters=2)[-1]
+    assert torch.equal(o["xy"], init_xy)
+    torch.testing.assert_close(o["depth"], ref_depth.expand(B, H, W), rtol=1e-5, atol=0)
+
+
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_fresh_model_returns_initial_tracks(variant):
     model = _tiny(variant)
@@ -256,7 +283,8 @@ def test_fresh_model_returns_initial_tracks(variant):
         assert o["xy"].shape == (B, H, W, 2)
         assert o["depth"].shape == o["logd"].shape == o["vis_logit"].shape == (B, H, W)
         assert torch.equal(o["xy"], init_xy)  # d_t = init exactly: the heads' last layers are zero
-        torch.testing.assert_close(o["depth"], ref_depth.expand(B, H, W), rtol=1e-5, atol=0)  # D_q(x_q)
+        # Default depth_init="target": the target depth read at the track (D_q(x_q) where it left the frame).
+        torch.testing.assert_close(o["depth"], _initial_depth(init_xy, depth, ref_depth), rtol=1e-5, atol=0)
         assert torch.equal(o["vis_logit"], torch.full((B, H, W), model.cfg.vis_init))
     with torch.no_grad():
         assert len(model(ref, torch.zeros(B, dtype=torch.long), frames, depth, init_xy, iters=2)) == 1
@@ -433,14 +461,18 @@ def test_predictor_tracks(video, variant):
     np.testing.assert_array_equal(tr.xy[q], _grid(H, W))
     assert tr.visible[q].all()
     np.testing.assert_array_equal(tr.depth[q], depth[q])
-    # An untrained network returns its initialisation: the nearest-track LK init and d_t = D_q(x_q).
+    # An untrained network returns its initialisation: the nearest-track LK init, and as depth the target
+    # depth of the pixel the track lands in (depth_init="target").
     sparse = lk_grid_tracks(frames, q, stride=4)
     for t in range(T):
         np.testing.assert_allclose(tr.xy[t], nearest_dense(sparse, t, H, W), atol=1e-4)
-    valid = depth[q] > 0
-    want = np.broadcast_to(depth[q][valid], (T, valid.sum()))
-    np.testing.assert_allclose(tr.depth[:, valid], want, rtol=1e-5)
     inside = (tr.xy[..., 0] >= 0) & (tr.xy[..., 0] < W) & (tr.xy[..., 1] >= 0) & (tr.xy[..., 1] < H)
+    for t in range(T):
+        if t == q:
+            continue
+        j = np.clip(np.floor(tr.xy[t, ..., 0]).astype(int), 0, W - 1)
+        i = np.clip(np.floor(tr.xy[t, ..., 1]).astype(int), 0, H - 1)
+        np.testing.assert_allclose(tr.depth[t][inside[t]], depth[t][i, j][inside[t]], rtol=1e-5)
     np.testing.assert_array_equal(tr.visible, inside)  # vis_init > 0: visible wherever inside the frame
 
 

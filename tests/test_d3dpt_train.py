@@ -34,6 +34,7 @@ def _cfg(data, out, **kw) -> TrainConfig:
         out=str(out),
         model=TINY,
         crop=(32, 32),
+        crop_sizes=(16, 32),  # multi-scale re-crops
         sequences_per_batch=1,
         targets=2,
         iters=2,

@@ -10,11 +10,21 @@ track x_t (from :mod:`gsdit.tracking.init`), the network iterates at 1/8 resolut
 and upsamples the *change* of flow, visibility logit and depth to full resolution by convex combination,
 adding it to the full-resolution initialisation: the last layers of the heads start at zero, so an
 untrained update returns the initial tracks exactly and training only has to learn corrections. Depth
-enters as ℓ = log(D / s), s = median reference depth, and leaves as s·exp(ℓ); the initial depth is the
-reference depth at the query pixel, d_t = D_q(x_q), the initial visibility v_t = 1 (logit ``vis_init``).
+enters as ℓ = log(D / s), s = median reference depth, and leaves as s·exp(ℓ).
+
+Initial depth (``depth_init``). The paper initialises d_t = D_q(x_q), the reference depth of the query
+pixel (``"reference"``). The default ``"target"`` starts instead from the target depth map read (nearest
+pixel) at the track, d_t = D_t(x_t), and the depth branch learns the offset from it (zero for a visible
+point; the depth behind the occluder for a hidden one); where the target has no measurement it falls back
+to D_q(x_q). The full-resolution output reads D_t at the *final* track, so a visible point gets its depth
+to the precision of the depth map instead of a coarse 1/8-resolution regression. Measured on the
+held-out synthetic seeds 0–1 after 200 steps: 3D-AJ 48.4 with the regressed depth vs 73.7 reading it at the
+same tracks (benchmarks/results/track.md has the trained numbers); 3D-AJ's 1-px radius is ~0.5 % of the
+depth, finer than a regressed log-depth gets in a short training.
 
 ``variant="rgbd_raft"`` is the paper's ablation: ℓ is concatenated to RGB at the encoders' input, and the
-flow head predicts (Δx, Δy, Δℓ) — one tightly coupled update, no depth branch.
+flow head predicts (Δx, Δy, Δℓ) — one tightly coupled update, no depth branch; it starts from the same
+initial depth, so the ablation differs only in the coupling.
 
 Positions: the public tensors use continuous pixels (centre of pixel (i, j) at (j + 0.5, i + 0.5)); at
 1/8 resolution, cell k is centred on full-resolution pixel 8k + 4.
@@ -34,9 +44,10 @@ from gsdit.tracking.depth_branch import DepthBranch, LogDepthPyramid
 from gsdit.tracking.encoder import Encoder
 from gsdit.tracking.update import ConvGRU, Head, MotionEncoder, convex_upsample
 
-__all__ = ["D3DPTConfig", "D3DPT", "VARIANTS"]
+__all__ = ["D3DPTConfig", "D3DPT", "VARIANTS", "DEPTH_INITS", "read_nearest"]
 
 VARIANTS = ("d3dpt", "rgbd_raft")
+DEPTH_INITS = ("target", "reference")
 FACTOR = 8
 
 
@@ -54,10 +65,13 @@ class D3DPTConfig:
     depth_radius: int = 4
     iters: int = 8
     vis_init: float = 3.0  # initial visibility logit (σ(3) ≈ 0.95: "v_t = 1")
+    depth_init: str = "target"  # "target": D_t read at the track; "reference": the paper's D_q(x_q)
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        if self.depth_init not in DEPTH_INITS:
+            raise ValueError(f"depth_init must be one of {DEPTH_INITS}, got {self.depth_init!r}")
         self.widths = tuple(int(w) for w in self.widths)
 
     def to_dict(self) -> dict:
@@ -78,6 +92,23 @@ def _log_depth(depth: torch.Tensor, scale: torch.Tensor) -> tuple[torch.Tensor, 
     d = torch.where(valid, depth, torch.ones_like(depth))
     ell = torch.log(d / scale.view(-1, 1, 1)).clamp(-4.0, 4.0)
     return torch.where(valid, ell, torch.zeros_like(ell))[:, None], valid[:, None]
+
+
+def read_nearest(
+    ell: torch.Tensor,  # [B, 1, H, W] log depth
+    valid: torch.Tensor,  # [B, 1, H, W] bool
+    xy: torch.Tensor,  # [B, H', W', 2] continuous positions
+) -> tuple[torch.Tensor, torch.Tensor]:  # value [B, H', W'], ok [B, H', W'] (inside and measured)
+    """The depth of the pixel containing each position (nearest: no blend of fore- and background)."""
+    B, _, H, W = ell.shape
+    x, y = xy[..., 0], xy[..., 1]
+    inside = torch.isfinite(x) & torch.isfinite(y) & (x >= 0) & (x < W) & (y >= 0) & (y < H)
+    j = torch.nan_to_num(x).floor().long().clamp(0, W - 1)
+    i = torch.nan_to_num(y).floor().long().clamp(0, H - 1)
+    flat = (i * W + j).reshape(B, -1)
+    val = torch.gather(ell.reshape(B, -1), 1, flat).reshape(x.shape)
+    ok = torch.gather(valid.reshape(B, -1), 1, flat).reshape(x.shape) & inside
+    return val, ok
 
 
 def depth_scale(depth: torch.Tensor) -> torch.Tensor:  # [B, H, W] → [B] median of valid depth (1 if none)
@@ -192,10 +223,19 @@ class D3DPT(nn.Module):
         coords_init = coords0 + F.avg_pool2d(flow0, FACTOR) / FACTOR
         coords1 = coords_init
         vis = torch.zeros((B, 1, h, w), device=frames.device, dtype=frames.dtype)  # logit − vis_init
-        dl = torch.zeros((B, 1, h, w), device=frames.device, dtype=frames.dtype)  # ℓ − ℓ_init at 1/8
+        dl = torch.zeros((B, 1, h, w), device=frames.device, dtype=frames.dtype)  # ℓ − base at 1/8
+        target_init = self.cfg.depth_init == "target"
         if self.depth is not None:
             pyr = LogDepthPyramid(ell_t, valid_t, self.cfg.depth_levels, self.cfg.depth_radius)
             net_d = ref["net_d"][ref_index]
+        reader = LogDepthPyramid(ell_t, valid_t, levels=1, radius=0) if target_init else None
+
+        def base_coarse(coords: torch.Tensor) -> torch.Tensor:  # [B, 1, h, w] ℓ the offset dl is added to
+            if reader is None:
+                return ell0_c
+            xy_fine = FACTOR * coords + (FACTOR - 1) / 2
+            read = reader(xy_fine, torch.zeros_like(dl))  # [B, 2, h, w]: value, mask
+            return torch.where(read[:, 1:] > 0.5, read[:, :1], ell0_c)
 
         outs = []
         for it in range(iters):
@@ -213,14 +253,18 @@ class D3DPT(nn.Module):
                 dl = dl + delta[:, 2:3]
             else:
                 xy_fine = FACTOR * coords1 + (FACTOR - 1) / 2  # integer-centred full-resolution position
-                crops = pyr(xy_fine, ell0_c + dl)
+                crops = pyr(xy_fine, base_coarse(coords1) + dl)
                 net_d, ddl = self.depth(net_d, inp, m, dl, crops)
                 dl = dl + ddl
             if all_iters or it == iters - 1:
                 mask = self.mask_head(net)
                 up = convex_upsample(torch.cat([FACTOR * (coords1 - coords_init), dl, vis], 1), mask, FACTOR)
                 xy = init_xy + up[:, :2].permute(0, 2, 3, 1)
-                logd = torch.log(scale).view(-1, 1, 1) + (ell0 + up[:, 2:3])[:, 0]  # log metres
+                base = ell0[:, 0]
+                if target_init:  # the target depth at the track where it has one, else D_q(x_q)
+                    read, ok = read_nearest(ell_t, valid_t, xy.detach())
+                    base = torch.where(ok, read, base)
+                logd = torch.log(scale).view(-1, 1, 1) + base + up[:, 2]  # log metres
                 outs.append(
                     {
                         "xy": xy,

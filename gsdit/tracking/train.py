@@ -13,6 +13,11 @@ initialisation errors as inference. The sequence loss over the N iterations (RAF
     L = Σ_i γ^(N−i−1) [ |x_i − x*|₁ (weight 1 visible, ``occluded_weight`` occluded)
                         + w_v BCE(v_i, v*) + w_d |ℓ_i − log(s·d*)| ]
 
+(BCE over the points inside the frame: the predictor marks points that leave it occluded by rule, so the
+network need not learn where the image border is.) Crops: each sample is re-cropped to a random square
+of ``crop_sizes`` (multi-scale, so the network does not learn one correlation-pyramid coverage — trained on
+128² crops alone it marks most points of a 256² video occluded).
+
 with d* the exact target depth in the corrupted input's global scale s (the network cannot know the true
 scale of a depth it is given). Run folder::
 
@@ -64,10 +69,11 @@ class TrainConfig:
     variant: str = "d3dpt"
     data: str = "/work/data/gsdit-synth-train"
     out: str = "runs/d3dpt"
-    crop: tuple[int, int] = (128, 128)
-    sequences_per_batch: int = 2  # per process
+    crop: tuple[int, int] = (256, 256)  # the dataset's crop (its frames are 256×256)
+    crop_sizes: tuple[int, ...] = (128, 192, 256)  # multi-scale: each sample is re-cropped to one of these
+    sequences_per_batch: int = 1  # per process
     targets: int = 4  # target frames per sequence
-    steps: int = 2000
+    steps: int = 1000
     lr: float = 4e-4
     weight_decay: float = 1e-5
     pct_start: float = 0.05
@@ -81,7 +87,7 @@ class TrainConfig:
     init_stride: int = 4
     num_workers: int = 1
     threads: int = 0  # torch threads on CPU (0: torch's default)
-    save_every: int = 250
+    save_every: int = 200
     log_every: int = 10
     seed: int = 0
     model: dict = field(default_factory=dict)  # D3DPTConfig overrides
@@ -90,17 +96,25 @@ class TrainConfig:
         self.crop = (int(self.crop[0]), int(self.crop[1]))
         if self.crop[0] % 8 or self.crop[1] % 8:
             raise InputError(f"crop must be a multiple of 8, got {self.crop}")
+        self.crop_sizes = tuple(int(c) for c in (self.crop_sizes or ()))
+        for c in self.crop_sizes:
+            if c % 8 or c > min(self.crop):
+                raise InputError(f"crop_sizes must be multiples of 8 within crop {self.crop}, got {c}")
+        if len(self.crop_sizes) > 1 and self.sequences_per_batch != 1:
+            raise InputError("several crop_sizes need sequences_per_batch=1 (a batch shares one size)")
 
     def model_config(self) -> D3DPTConfig:
         return D3DPTConfig(**{"variant": self.variant, "iters": self.iters, **self.model})
 
 
 PRESETS: dict[str, dict] = {
-    # What trains here in about an hour per model on 2 cores (benchmarks/results/track.md).
+    # What trains here on 2 cores: ~70 min for d3dpt, ~55 min for rgbd_raft with one thread each, both
+    # at once (weights/README.md).
     "cpu-small": {},
     # The paper's setting (GS-DiT §4): 512×512 crops, batch 64, lr 1e-4, 500k iterations on 8 GPUs.
     "paper": dict(
         crop=(512, 512),
+        crop_sizes=(),
         sequences_per_batch=2,  # × 4 targets × 8 GPUs = 64 pairs
         targets=4,
         steps=500_000,
@@ -141,6 +155,7 @@ class PairDataset(torch.utils.data.Dataset):
 
         self.base = SynthTrackingDataset(cfg.data, crop=cfg.crop, augment=True, seed=cfg.seed)
         self.targets, self.stride, self.seed = cfg.targets, cfg.init_stride, cfg.seed
+        self.crop_sizes = cfg.crop_sizes
 
     def set_epoch(self, epoch: int) -> None:
         self.base.set_epoch(epoch)
@@ -155,6 +170,17 @@ class PairDataset(torch.utils.data.Dataset):
         T = it["frames"].shape[0]
         q = int(it["query_frame"])
         rng = np.random.default_rng((self.seed, self.base.epoch, int(index), 1))
+        if self.crop_sizes:  # multi-scale: a random square crop of one of the sizes
+            c = int(self.crop_sizes[rng.integers(len(self.crop_sizes))])
+            H, W = it["frames"].shape[-2:]
+            y0, x0 = int(rng.integers(0, H - c + 1)), int(rng.integers(0, W - c + 1))
+            it = dict(it)
+            for k in ("frames", "depth", "tracks_depth", "tracks_visible", "tracks_xy"):
+                a = it[k]
+                it[k] = a[..., y0 : y0 + c, x0 : x0 + c] if k == "frames" else a[:, y0 : y0 + c, x0 : x0 + c]
+            xy = it["tracks_xy"] - torch.tensor([x0, y0], dtype=torch.float32)
+            inside = (xy[..., 0] >= 0) & (xy[..., 0] < c) & (xy[..., 1] >= 0) & (xy[..., 1] < c)
+            it["tracks_xy"], it["tracks_visible"] = xy, it["tracks_visible"] & inside
         others = np.array([t for t in range(T) if t != q])
         tg = np.sort(rng.choice(others, size=min(self.targets, others.size), replace=False))
         u8 = (it["frames"].permute(0, 2, 3, 1).numpy() * 255).round().astype(np.uint8)
@@ -184,6 +210,10 @@ def sequence_loss(
     vis = gt_vis.to(gt_xy.dtype)
     wpos = vis + cfg.occluded_weight * (1 - vis)
     dvalid = torch.isfinite(gt_depth) & (gt_depth > 0)
+    # Visibility is learnt for points inside the frame: the predictor marks the others occluded by rule.
+    H, W = gt_xy.shape[-3:-1]
+    x, y = gt_xy[..., 0], gt_xy[..., 1]
+    inside = ((x >= 0) & (x < W) & (y >= 0) & (y < H)).to(gt_xy.dtype)
     logd_gt = torch.log(torch.where(dvalid, gt_depth, torch.ones_like(gt_depth)))
     total = gt_xy.new_zeros(())
     terms: dict[str, float] = {}
@@ -191,7 +221,8 @@ def sequence_loss(
         w = cfg.gamma ** (n - i - 1)
         err = (o["xy"] - gt_xy).abs().sum(-1).clamp(max=cfg.max_flow_error)
         l_flow = (wpos * err).sum() / wpos.sum().clamp_min(1)
-        l_vis = F.binary_cross_entropy_with_logits(o["vis_logit"], vis)
+        bce = F.binary_cross_entropy_with_logits(o["vis_logit"], vis, reduction="none")
+        l_vis = (bce * inside).sum() / inside.sum().clamp_min(1)
         derr = (o["logd"] - logd_gt).abs().clamp(max=2.0)
         l_depth = (derr * dvalid).sum() / dvalid.sum().clamp_min(1)
         total = total + w * (l_flow + cfg.vis_weight * l_vis + cfg.depth_weight * l_depth)
