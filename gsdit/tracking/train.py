@@ -23,7 +23,8 @@ scale of a depth it is given). Run folder::
 
     RUN/config.json                         the resolved TrainConfig
     RUN/checkpoints/step-0000500/           model.safetensors, optimizer.pt (tensors only), state.json
-    RUN/train_log.csv                       step, loss, flow/vis/depth terms, EPE, lr, elapsed_s
+    RUN/train_log.csv                       step, loss, flow/vis/depth terms, EPE (means over the
+                                            log_every steps up to ``step``), lr, elapsed_s
     RUN/loss_curve.png
     RUN/final.safetensors, RUN/final.json   the trained network (load with gsdit.tracking.load_weights)
 
@@ -415,6 +416,7 @@ def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
     prog = make_progress(disable=not (progress and accelerator.is_main_process))
     with prog:
         task = prog.add_task(f"train {cfg.variant}", total=cfg.steps, completed=start)
+        window: dict[str, list[float]] = {}  # per-step values since the last log row (logged as means)
         for batch in _batches(ds, cfg, start, accelerator.process_index, accelerator.num_processes):
             if step >= cfg.steps:
                 break
@@ -436,8 +438,12 @@ def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
             sched.step()
             step += 1
             prog.update(task, advance=1, description=f"train {cfg.variant} loss {float(loss.detach()):.3f}")
+            for k, v in {"loss": float(loss.detach()), **terms}.items():
+                window.setdefault(k, []).append(v)
             if accelerator.is_main_process and (step % cfg.log_every == 0 or step == cfg.steps):
-                row = {"step": step, "loss": float(loss.detach()), **terms, "lr": sched.get_last_lr()[0]}
+                row = {k: float(np.mean(v)) for k, v in window.items()}
+                row.update(step=step, lr=sched.get_last_lr()[0])
+                window = {}
                 row["elapsed_s"] = round(time.perf_counter() - t0, 1)
                 with open(log_path, "a", newline="") as f:
                     csv.DictWriter(f, _FIELDS).writerow({k: row[k] for k in _FIELDS})

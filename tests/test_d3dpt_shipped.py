@@ -1,0 +1,63 @@
+"""The shipped D3D-PT weights: strict loading and a small end-to-end track that must beat ``init``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gsdit.eval.protocols import evaluate_video, synth_videos
+from gsdit.tracking.predictor import default_weights
+from gsdit.tracking.weights import load_weights, weight_paths
+
+WEIGHTS = default_weights()
+
+
+def _shipped() -> None:
+    st, js = weight_paths(WEIGHTS)
+    if not (st.is_file() and js.is_file()):
+        pytest.fail(f"shipped weights missing: {st}")
+
+
+def test_shipped_weights_load_strictly():
+    _shipped()
+    st, js = weight_paths(WEIGHTS)
+    assert st.stat().st_size <= 30 * 2**20  # small enough for git (the issue's 30 MB limit)
+    model = load_weights(WEIGHTS)
+    doc = json.loads(js.read_text())
+    assert doc["config"]["variant"] == "d3dpt"
+    assert doc["meta"]["steps"] > 0
+    n = sum(p.numel() for p in model.parameters())
+    assert n == sum(v.numel() for v in model.state_dict().values())
+    # The model card next to the weights names the command that produced them.
+    card = st.parent / "README.md"
+    assert card.is_file() and "gsdit train tracker" in card.read_text()
+
+
+def test_shipped_weights_track_beats_init():
+    """Held-out synthetic video (seed 0, never in training), 8 frames at 128²: D3D-PT vs zero motion."""
+    _shipped()
+    video = next(iter(synth_videos((0,), frames=8, size=128, num_queries=256)))
+    scores = {m: evaluate_video(video, m) for m in ("init", "d3dpt")}
+    for group, key in (("tapvid", "average_jaccard"), ("tapvid3d", "average_jaccard")):
+        d, i = scores["d3dpt"][group][key], scores["init"][group][key]
+        assert np.isfinite(d) and d > i + 0.1, (group, d, i)
+
+
+def test_shipped_weights_bfloat16_autocast_agrees():
+    """The GPU path runs the network under bfloat16 autocast; on CPU autocast it must agree with float32."""
+    import torch
+
+    from gsdit.tracking.predictor import D3DPTPredictor
+
+    _shipped()
+    video = next(iter(synth_videos((1,), frames=4, size=64, num_queries=16)))
+    model = load_weights(WEIGHTS)
+    a = D3DPTPredictor(model, device="cpu", dtype=torch.bfloat16).track(video.frames, video.depth, video.K)
+    b = D3DPTPredictor(model, device="cpu").track(video.frames, video.depth, video.K)
+    err = np.abs(a.xy - b.xy)
+    assert np.median(err) < 0.05 and err.max() < 2.0
+    assert (a.visible == b.visible).mean() > 0.98
+    rel = np.abs(a.depth - b.depth) / b.depth
+    assert np.median(rel) < 0.01
