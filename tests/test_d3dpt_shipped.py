@@ -36,11 +36,17 @@ def test_shipped_weights_load_strictly():
 
 
 def test_shipped_weights_track_beats_init():
-    """Held-out synthetic video (seed 0, never in training), 8 frames at 128²: D3D-PT vs zero motion."""
+    """Held-out synthetic video (seed 0, never in training), 8 frames at the benchmark's 256²: D3D-PT vs
+    zero motion. (At 128² the median-scaled 3D-AJ collapses for every tracker — dis 0.19 against 0.60
+    unscaled; cause not yet found — so the test stays at the benchmark size.)"""
     _shipped()
-    video = next(iter(synth_videos((0,), frames=8, size=128, num_queries=256)))
+    video = next(iter(synth_videos((0,), frames=8, size=256, num_queries=256)))
     scores = {m: evaluate_video(video, m) for m in ("init", "d3dpt")}
-    for group, key in (("tapvid", "average_jaccard"), ("tapvid3d", "average_jaccard")):
+    for group, key in (
+        ("tapvid", "average_jaccard"),
+        ("tapvid3d", "average_jaccard"),
+        ("tapvid3d_unscaled", "average_jaccard"),
+    ):
         d, i = scores["d3dpt"][group][key], scores["init"][group][key]
         assert np.isfinite(d) and d > i + 0.1, (group, d, i)
 
