@@ -38,7 +38,9 @@ def test_shipped_weights_load_strictly():
 def test_shipped_weights_track_beats_init():
     """Held-out synthetic video (seed 0, never in training), 8 frames at the benchmark's 256²: D3D-PT vs
     zero motion. (At 128² the median-scaled 3D-AJ collapses for every tracker — dis 0.19 against 0.60
-    unscaled; cause not yet found — so the test stays at the benchmark size.)"""
+    unscaled: the TAPVid-3D median scale comes out 4 % off (0.957 for dis), since nearest-pixel depth on
+    far slanted surfaces is biased at that resolution, and a 4 % rescale exceeds the 3D radii — so the test
+    stays at the benchmark size.)"""
     _shipped()
     video = next(iter(synth_videos((0,), frames=8, size=256, num_queries=256)))
     scores = {m: evaluate_video(video, m) for m in ("init", "d3dpt")}
