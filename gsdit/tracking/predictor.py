@@ -24,7 +24,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from gsdit.camera.intrinsics import pixel_grid
 from gsdit.errors import InputError
+from gsdit.tracking.baselines import _check_inputs
 from gsdit.tracking.init import lk_grid_tracks, nearest_dense
 from gsdit.tracking.model import D3DPT, FACTOR
 from gsdit.tracking.tracks import Tracks
@@ -51,18 +53,10 @@ def _cached_model(path: str, device: str) -> D3DPT:
 
 
 def _check(frames, depth, K):
-    frames = np.asarray(frames)
-    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
-        raise InputError(f"frames must be uint8 [T,H,W,3], got {frames.dtype} {frames.shape}")
-    T, H, W = frames.shape[:3]
+    """The baselines' input checks; a missing depth becomes 1 m everywhere (2D-only tracking)."""
+    frames, depth, K = _check_inputs(frames, depth, K)
     if depth is None:
-        depth = np.ones((T, H, W), np.float32)
-    depth = np.asarray(depth, dtype=np.float32)
-    if depth.shape != (T, H, W):
-        raise InputError(f"depth must be [T,H,W] = {(T, H, W)} like the frames, got {depth.shape}")
-    K = np.asarray(K, dtype=np.float64)
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
-        raise InputError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
+        depth = np.ones(frames.shape[:3], np.float32)
     return frames, depth, K
 
 
@@ -114,7 +108,7 @@ class D3DPTPredictor:
         q = int(query_frame)
         if not 0 <= q < T:
             raise InputError(f"query_frame {q} outside 0..{T - 1}")
-        grid = np.stack(np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5), -1).astype(np.float32)
+        grid = pixel_grid(H, W, np.float32)
         d_q = np.where(np.isfinite(depth[q]) & (depth[q] > 0), depth[q], 0).astype(np.float32)
         yield [q], grid[None].copy(), d_q[None].copy(), np.ones((1, H, W), bool)
         if T == 1:
@@ -134,8 +128,7 @@ class D3DPTPredictor:
         def img(ts: list[int]) -> torch.Tensor:
             return pad(self._tensor(frames[ts]).permute(0, 3, 1, 2).float() / 255.0)
 
-        gy, gx = np.meshgrid(np.arange(H + ph) + 0.5, np.arange(W + pw) + 0.5, indexing="ij")
-        grid_p = torch.from_numpy(np.stack([gx, gy], -1).astype(np.float32)).to(self.device)
+        grid_p = torch.from_numpy(pixel_grid(H + ph, W + pw, np.float32)).to(self.device)
         autocast = torch.autocast(self.device.type, dtype=self.dtype, enabled=self.dtype != torch.float32)
         with torch.inference_mode(), autocast:
             ref = self.model.encode_reference(img([q]), pad(self._tensor(depth[[q]])))
