@@ -39,7 +39,14 @@ from scipy.ndimage import gaussian_filter
 from gsdit.errors import InputError
 from gsdit.synth.dataset import list_sequences, load_sequence
 
-__all__ = ["ColorJitter", "DepthCorruption", "SynthTrackingDataset", "color_jitter", "corrupt_depth"]
+__all__ = [
+    "ColorJitter",
+    "DepthCorruption",
+    "SynthTrackingDataset",
+    "color_jitter",
+    "corrupt_depth",
+    "crop_tracks",
+]
 
 
 @dataclass
@@ -134,6 +141,23 @@ def corrupt_depth(
     return d, s
 
 
+def crop_tracks(
+    xy: np.ndarray,  # [T, H, W, 2] positions of every query pixel
+    visible: np.ndarray,  # [T, H, W] bool
+    arrays: dict[str, np.ndarray],  # other per-query-pixel arrays [T, H, W, ...] (e.g. track depth)
+    y0: int,
+    x0: int,
+    h: int,
+    w: int,
+) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Ground-truth tracks of the crop ``[y0, y0 + h) × [x0, x0 + w)``: query pixels inside it, positions
+    shifted into its frame, and points outside the crop marked not visible."""
+    xy = xy[:, y0 : y0 + h, x0 : x0 + w] - np.array([x0, y0], np.float32)
+    inside = (xy[..., 0] >= 0) & (xy[..., 0] < w) & (xy[..., 1] >= 0) & (xy[..., 1] < h)
+    visible = visible[:, y0 : y0 + h, x0 : x0 + w] & inside
+    return xy, visible, {k: a[:, y0 : y0 + h, x0 : x0 + w] for k, a in arrays.items()}
+
+
 class SynthTrackingDataset(torch.utils.data.Dataset):
     """Sequences of a ``gsdit synth dataset`` folder, augmented (module docstring).
 
@@ -185,16 +209,12 @@ class SynthTrackingDataset(torch.utils.data.Dataset):
                 raise InputError(f"crop {h}x{w} is larger than the {H}x{W} sequences in {self.root}")
             y0 = int(rng.integers(0, H - h + 1)) if self.augment else (H - h) // 2
             x0 = int(rng.integers(0, W - w + 1)) if self.augment else (W - w) // 2
-            frames = frames[:, y0 : y0 + h, x0 : x0 + w]
-            depth = depth_gt = depth[:, y0 : y0 + h, x0 : x0 + w]
-            xy = xy[:, y0 : y0 + h, x0 : x0 + w] - np.array([x0, y0], np.float32)
-            tz = tz[:, y0 : y0 + h, x0 : x0 + w]
-            vis = vis[:, y0 : y0 + h, x0 : x0 + w]
+            xy, vis, rest = crop_tracks(xy, vis, {"frames": frames, "depth": depth, "tz": tz}, y0, x0, h, w)
+            frames, tz = rest["frames"], rest["tz"]
+            depth = depth_gt = rest["depth"]
             K[0, 2] -= x0
             K[1, 2] -= y0
             H, W = h, w
-            inside = (xy[..., 0] >= 0) & (xy[..., 0] < W) & (xy[..., 1] >= 0) & (xy[..., 1] < H)
-            vis = vis & inside
         if self.augment:
             # 2. Horizontal flip (images, query grid, targets, K and the mirrored camera).
             if rng.random() < self.flip_prob:

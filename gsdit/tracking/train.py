@@ -165,6 +165,7 @@ class PairDataset(torch.utils.data.Dataset):
         return len(self.base)
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        from gsdit.tracking.dataset import crop_tracks
         from gsdit.tracking.init import dense_init
 
         it = self.base[index]
@@ -175,13 +176,13 @@ class PairDataset(torch.utils.data.Dataset):
             c = int(self.crop_sizes[rng.integers(len(self.crop_sizes))])
             H, W = it["frames"].shape[-2:]
             y0, x0 = int(rng.integers(0, H - c + 1)), int(rng.integers(0, W - c + 1))
-            it = dict(it)
-            for k in ("frames", "depth", "tracks_depth", "tracks_visible", "tracks_xy"):
-                a = it[k]
-                it[k] = a[..., y0 : y0 + c, x0 : x0 + c] if k == "frames" else a[:, y0 : y0 + c, x0 : x0 + c]
-            xy = it["tracks_xy"] - torch.tensor([x0, y0], dtype=torch.float32)
-            inside = (xy[..., 0] >= 0) & (xy[..., 0] < c) & (xy[..., 1] >= 0) & (xy[..., 1] < c)
-            it["tracks_xy"], it["tracks_visible"] = xy, it["tracks_visible"] & inside
+            arrays = {k: it[k].numpy() for k in ("depth", "tracks_depth")}
+            arrays["frames"] = it["frames"].numpy().transpose(0, 2, 3, 1)  # [T, H, W, 3] like the others
+            xy, vis, arrays = crop_tracks(
+                it["tracks_xy"].numpy(), it["tracks_visible"].numpy(), arrays, y0, x0, c, c
+            )
+            arrays.update(frames=arrays["frames"].transpose(0, 3, 1, 2), tracks_xy=xy, tracks_visible=vis)
+            it = dict(it, **{k: torch.from_numpy(np.ascontiguousarray(a)) for k, a in arrays.items()})
         others = np.array([t for t in range(T) if t != q])
         tg = np.sort(rng.choice(others, size=min(self.targets, others.size), replace=False))
         u8 = (it["frames"].permute(0, 2, 3, 1).numpy() * 255).round().astype(np.uint8)
