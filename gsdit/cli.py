@@ -18,7 +18,7 @@ import numpy as np
 import typer
 
 from gsdit.commands import eval_app, synth_app
-from gsdit.commands.track_cmd import track_command
+from gsdit.commands.track_cmd import TRACK_OPTIONS, track_command
 from gsdit.errors import InputError
 from gsdit.utils.progress import console, err_console, make_progress
 
@@ -393,8 +393,28 @@ def _render_job(
     return clip, result, t0
 
 
-def _as_command(func, source, extra: tuple[tuple, ...] = ()):
-    """Give ``func(**options)`` the CLI options of ``source`` (without its internal hooks) plus ``extra``.
+# The options of `_render_job` that load a clip and its depth: `track` takes these from it.
+CLIP_OPTIONS = (
+    "video",
+    "depth",
+    "depth_scale",
+    "depth_pattern",
+    "median_depth",
+    "frames",
+    "stride",
+    "start",
+    "size",
+    "resize_mode",
+    "pattern",
+    "fps",
+    "fov",
+    "intrinsics",
+)
+
+
+def _as_command(func, source, extra: tuple[tuple, ...] = (), only: tuple[str, ...] | None = None):
+    """Give ``func(**options)`` the CLI options of ``source`` (without its internal hooks; only those named
+    in ``only`` when given) plus ``extra`` (``(name, type, typer.Option)`` triples).
 
     typer reads parameters from ``__signature__`` and their types from ``__annotations__``.
     """
@@ -402,7 +422,7 @@ def _as_command(func, source, extra: tuple[tuple, ...] = ()):
     params = [
         p.replace(annotation=hints[n])
         for n, p in inspect.signature(source).parameters.items()
-        if n != "check_clip"
+        if n != "check_clip" and (only is None or n in only)
     ]
     params += [
         inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for n, a, d in extra
@@ -513,7 +533,7 @@ def generate(**options) -> None:
 
 
 app.command()(_as_command(generate, _render_job, _GENERATE_OPTIONS))
-app.command("track")(track_command)
+app.command("track")(_as_command(track_command, _render_job, TRACK_OPTIONS, only=CLIP_OPTIONS))
 
 
 @app.command("depth")

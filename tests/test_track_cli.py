@@ -6,26 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
-from gsdit.cli import app, main
+from gsdit.cli import main
 from gsdit.io.video import read_video, write_video
 from gsdit.tracking import Tracks, load_tracks
 from gsdit.tracking.visualize import draw_tracks, query_colors
 
 T, H, W, SHIFT = 6, 64, 96, 2  # the texture moves SHIFT px to the right every frame
-
-
-@pytest.fixture(scope="module", autouse=True)
-def track_registered():
-    """Use the lead's `gsdit track` if cli.py registers it; until then, register it for these tests."""
-    from gsdit.commands.track_cmd import track_command
-
-    if any(c.name == "track" for c in app.registered_commands):
-        yield
-        return
-    app.command("track")(track_command)
-    added = app.registered_commands[-1]
-    yield
-    app.registered_commands.remove(added)
 
 
 def run(argv, capsys):

@@ -18,7 +18,7 @@ import typer
 from gsdit.errors import InputError
 from gsdit.utils.progress import console, make_progress
 
-__all__ = ["track_command", "default_vis_path"]
+__all__ = ["TRACK_OPTIONS", "track_command", "default_vis_path"]
 
 
 def default_vis_path(out: Path) -> Path:
@@ -69,45 +69,72 @@ def _d3dpt_predictor(weights: Path | None, device: str | None):
     return D3DPTPredictor.from_pretrained(weights, device=device)
 
 
+# `gsdit track`'s own options. The clip and depth options (VIDEO, --depth..., --frames, --size, ...) are
+# `gsdit render`'s: cli.py adds them (`_as_command(..., only=CLIP_OPTIONS)`), so both load a clip alike.
+TRACK_OPTIONS = (
+    ("out", Path, typer.Option(..., "--out", "-o", help="tracks.npz to write.")),
+    (
+        "method",
+        str,
+        typer.Option("d3dpt", "--method", "-m", help="d3dpt (learned), dis or init (baselines)."),
+    ),
+    (
+        "weights",
+        Path | None,
+        typer.Option(
+            None, help="D3D-PT weights: NAME, NAME.safetensors or a folder (default: the shipped weights)."
+        ),
+    ),
+    (
+        "query_frame",
+        int,
+        typer.Option(0, "--query-frame", "-q", help="Frame whose every pixel is tracked."),
+    ),
+    (
+        "vis",
+        Path | None,
+        typer.Option(None, help="Track visualisation mp4 (default: beside --out as <stem>_vis.mp4)."),
+    ),
+    ("no_vis", bool, typer.Option(False, "--no-vis", help="Do not write the visualisation video.")),
+    ("vis_stride", int, typer.Option(16, help="Grid spacing (px) of the query points drawn in the video.")),
+    (
+        "device",
+        str | None,
+        typer.Option(
+            None, help="cpu, cuda, cuda:1 for D3D-PT (default: cuda if available) and a depth model (cpu)."
+        ),
+    ),
+)
+
+
 def track_command(
-    video: Path = typer.Argument(
-        ..., help="Video file, folder of frames, or RGB-D folder (7-Scenes layout)."
-    ),
-    out: Path = typer.Option(..., "--out", "-o", help="tracks.npz to write."),
-    depth: str | None = typer.Option(
-        None,
-        help="Depth: .npy/.npz [T,H,W] metres, a folder of 16-bit PNGs, or a transformers model dir/id "
-        "(required for d3dpt unless the input is an RGB-D folder; optional for dis/init: 1 m).",
-    ),
-    depth_scale: float | None = typer.Option(None, help="Metres per depth unit (16-bit PNG default: 0.001)."),
-    depth_pattern: str | None = typer.Option(None, help="Glob for depth files in a folder (default *.png)."),
-    median_depth: float = typer.Option(2.0, help="Median depth (m) of frame 0 for relative depth models."),
-    method: str = typer.Option("d3dpt", "--method", "-m", help="d3dpt (learned), dis or init (baselines)."),
-    weights: Path | None = typer.Option(
-        None, help="D3D-PT weights: NAME, NAME.safetensors or a folder (default: the shipped weights)."
-    ),
-    query_frame: int = typer.Option(0, "--query-frame", "-q", help="Frame whose every pixel is tracked."),
-    frames: int | None = typer.Option(None, "--frames", "-n", help="Take at most N frames."),
-    stride: int = typer.Option(1, help="Take every STRIDE-th frame."),
-    start: int = typer.Option(0, help="First source frame."),
-    size: str | None = typer.Option(None, help="Resize and centre-crop to HEIGHTxWIDTH, e.g. 320x512."),
-    resize_mode: str = typer.Option("crop", help="crop (keep aspect, centre crop), resize, or pad."),
-    pattern: str | None = typer.Option(None, help="Glob for frame files in a folder (e.g. '*.color.jpg')."),
-    fps: float | None = typer.Option(None, help="Frame rate of a frame folder (default 24)."),
-    fov: float | None = typer.Option(None, help="Horizontal field of view in degrees (default 60)."),
-    intrinsics: Path | None = typer.Option(
-        None, help="Intrinsics file (3x3 text, JSON or npy) of the source."
-    ),
-    vis: Path | None = typer.Option(
-        None, help="Track visualisation mp4 (default: beside --out as <stem>_vis.mp4)."
-    ),
-    no_vis: bool = typer.Option(False, "--no-vis", help="Do not write the visualisation video."),
-    vis_stride: int = typer.Option(16, help="Grid spacing (px) of the query points drawn in the video."),
-    device: str | None = typer.Option(
-        None, help="cpu, cuda, cuda:1 for D3D-PT (default: cuda if available) and a depth model (cpu)."
-    ),
+    video: Path,
+    out: Path,
+    depth: str | None = None,
+    depth_scale: float | None = None,
+    depth_pattern: str | None = None,
+    median_depth: float = 2.0,
+    method: str = "d3dpt",
+    weights: Path | None = None,
+    query_frame: int = 0,
+    frames: int | None = None,
+    stride: int = 1,
+    start: int = 0,
+    size: str | None = None,
+    resize_mode: str = "crop",
+    pattern: str | None = None,
+    fps: float | None = None,
+    fov: float | None = None,
+    intrinsics: Path | None = None,
+    vis: Path | None = None,
+    no_vis: bool = False,
+    vis_stride: int = 16,
+    device: str | None = None,
 ) -> None:
-    """Track every pixel of the query frame of VIDEO through the clip and save tracks.npz (+ a video)."""
+    """Track every pixel of the query frame of VIDEO through the clip and save tracks.npz (+ a video).
+
+    d3dpt needs depth: --depth, or the sensor depth of an RGB-D folder; dis and init use 1 m without it.
+    """
     from gsdit.cli import _load_source_clip
     from gsdit.io.atomic import atomic_path
     from gsdit.tracking import available_methods, make_tracker, save_tracks
