@@ -5,22 +5,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import run
 
-from gsdit.cli import main
 from gsdit.io.video import read_video, write_video
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-
-
-def run(argv, capsys):
-    """Run the CLI in-process; returns (exit code, stdout, stderr)."""
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as e:
-        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def psnr(a, b):

@@ -5,24 +5,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from cli_run import run
 
-from gsdit.cli import main
 from gsdit.io.video import read_video, write_video
 from gsdit.tracking import Tracks, load_tracks
 from gsdit.tracking.visualize import draw_tracks, query_colors
 
 T, H, W, SHIFT = 6, 64, 96, 2  # the texture moves SHIFT px to the right every frame
-
-
-def run(argv, capsys):
-    """Run the CLI in-process; returns (exit code, stdout, stderr)."""
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as e:
-        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def error_line(err: str) -> str:
