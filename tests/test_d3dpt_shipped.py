@@ -69,3 +69,48 @@ def test_shipped_weights_bfloat16_autocast_agrees():
     assert (a.visible == b.visible).mean() > 0.98
     rel = np.abs(a.depth - b.depth) / b.depth
     assert np.median(rel) < 0.01
+
+
+def test_default_weights_search_order(tmp_path, monkeypatch):
+    """$GSDIT_WEIGHTS wins, else the first folder holding the weights (repository, then share/)."""
+    from gsdit.tracking import predictor
+
+    repo, installed = tmp_path / "repo", tmp_path / "share"
+    installed.mkdir()
+    (installed / "d3dpt-cpu-small.safetensors").write_bytes(b"")
+    monkeypatch.setattr(predictor, "_weight_dirs", lambda: [repo, installed])
+    monkeypatch.delenv("GSDIT_WEIGHTS", raising=False)
+    assert predictor.default_weights() == installed / "d3dpt-cpu-small"
+    assert predictor.default_weights("other") == repo / "other"  # nowhere: the first, for the error
+    repo.mkdir()
+    (repo / "d3dpt-cpu-small.safetensors").write_bytes(b"")
+    assert predictor.default_weights() == repo / "d3dpt-cpu-small"
+    monkeypatch.setenv("GSDIT_WEIGHTS", str(tmp_path / "env"))
+    assert predictor.default_weights() == tmp_path / "env" / "d3dpt-cpu-small"
+
+
+def test_wheel_ships_the_default_weights(tmp_path):
+    """A wheel (non-editable install) carries the default weights where default_weights() looks."""
+    import hashlib
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+    from pathlib import Path
+
+    pytest.importorskip("setuptools")
+    root = Path(__file__).resolve().parents[1]
+    # Build from a copy: an in-tree build would leave build/ in the checkout.
+    src = tmp_path / "src"
+    skip = shutil.ignore_patterns(".*", "build", "dist", "outputs", "runs", "*.egg-info", "__pycache__")
+    shutil.copytree(root, src, ignore=skip)
+    cmd = [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", str(src)]
+    res = subprocess.run([*cmd, "-w", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    (whl,) = tmp_path.glob("gsdit-*.whl")
+    with zipfile.ZipFile(whl) as z:
+        names = {n.split(".data/data/", 1)[-1]: n for n in z.namelist() if ".data/data/" in n}
+        for f in ("d3dpt-cpu-small.safetensors", "d3dpt-cpu-small.json", "README.md"):
+            member = names[f"share/gsdit/weights/{f}"]
+            shipped = (root / "weights" / f).read_bytes()
+            assert hashlib.sha256(z.read(member)).digest() == hashlib.sha256(shipped).digest()

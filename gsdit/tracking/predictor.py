@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import sysconfig
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -38,11 +39,25 @@ logger = logging.getLogger(__name__)
 DEFAULT_WEIGHTS_NAME = "d3dpt-cpu-small"
 
 
+def _weight_dirs() -> list[Path]:
+    """Where shipped weights live: the repository's ``weights/`` (a source checkout or an editable
+    install), then ``<prefix>/share/gsdit/weights`` (a wheel install: pyproject's data-files)."""
+    repo = Path(__file__).resolve().parents[2] / "weights"
+    installed = Path(sysconfig.get_paths()["data"]) / "share" / "gsdit" / "weights"
+    return [repo, installed]
+
+
 def default_weights(name: str = DEFAULT_WEIGHTS_NAME) -> Path:
-    """``$GSDIT_WEIGHTS/NAME`` when that variable is set, else the repository's ``weights/NAME``."""
+    """``$GSDIT_WEIGHTS/NAME`` when that variable is set, else the first of :func:`_weight_dirs` holding
+    ``NAME.safetensors`` (the repository's ``weights/NAME`` when none does, for the error message)."""
     root = os.environ.get("GSDIT_WEIGHTS")
-    base = Path(root) if root else Path(__file__).resolve().parents[2] / "weights"
-    return base / name
+    if root:
+        return Path(root) / name
+    dirs = _weight_dirs()
+    for d in dirs:
+        if (d / f"{name}.safetensors").is_file():
+            return d / name
+    return dirs[0] / name
 
 
 @functools.lru_cache(maxsize=4)
