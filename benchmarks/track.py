@@ -25,6 +25,9 @@ B. **Depth-shift ablation.** The paper's claim for the depth branch (GS-DiT §3.
    video gets its own fixed draw. The shifted trackers are temporary methods (``"d3dpt@noisy"``, ...) of
    :func:`gsdit.tracking.api.register_method`. Headline: 3D-AJ. The unscaled 3D-AJ is reported too; it
    cannot forgive ``rescaled`` (a 1.5× depth is 50 % off in metres) and is a check, not a score.
+   ``--ablation-pair NAME D3DPT RGBD`` (repeatable) adds further pairs of weights, each pair trained the
+   same way (e.g. with the paper's depth initialisation, ``depth_init="reference"``); their methods are
+   ``d3dpt-NAME@noisy`` etc., and section B reports every pair.
 C. **Speed and memory** at 480×854 on this machine's CPU, every measurement in a fresh subprocess
    (``--threads`` threads): a deterministic synthetic clip (:func:`gsdit.synth.make_scene` seed 0,
    rendered once); dense tracks of every pixel of frame 0 for 24 frames with each method, and 96 frames
@@ -44,6 +47,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -67,6 +71,7 @@ __all__ = [
     "VARIANTS",
     "shift_depth",
     "register_shifted_methods",
+    "shifted_name",
     "measure",
     "main",
 ]
@@ -88,6 +93,7 @@ RESCALE = 1.5
 FRAME_JITTER = 0.05
 BLUR_SIGMA = 3.0
 SHIFT_SEED = 20250302
+SHIPPED = "shipped"  # the ablation pair of --weights-d3dpt / --weights-rgbd
 MEMORY_SIZE = (480, 854)  # (H, W)
 MEMORY_FRAMES = (24, 96)
 MEMORY_SEED = 0
@@ -139,14 +145,19 @@ def _shifted_tracker(frames, depth, K, *, condition: str, weights: str, **option
     return D3DPTTracker(frames, shift_depth(depth, condition), K, weights=weights, **options)
 
 
-def register_shifted_methods(weights: dict[str, str | os.PathLike]) -> list[str]:
-    """Register ``VARIANT@CONDITION`` for every variant -> weight path of ``weights``; the names."""
+def shifted_name(variant: str, condition: str, pair: str = SHIPPED) -> str:
+    """``VARIANT@CONDITION`` for the shipped pair, ``VARIANT-PAIR@CONDITION`` for another."""
+    return f"{variant}@{condition}" if pair == SHIPPED else f"{variant}-{pair}@{condition}"
+
+
+def register_shifted_methods(weights: dict[str, str | os.PathLike], pair: str = SHIPPED) -> list[str]:
+    """Register :func:`shifted_name` for every variant -> weight path of ``weights``; the names."""
     from gsdit.tracking.api import register_method
 
     names = []
     for variant, path in weights.items():
         for condition in CONDITIONS:
-            name = f"{variant}@{condition}"
+            name = shifted_name(variant, condition, pair)
             factory = partial(_shifted_tracker, condition=condition, weights=str(path))
             register_method(name, factory, f"{variant} ({path}) given {CONDITION_TEXT[condition]}")
             names.append(name)
@@ -328,16 +339,21 @@ def _save_run(report: dict[str, Any], out: Path) -> str:
     return f"track-runs/{name}"
 
 
-def run_accuracy(args, weights: dict[str, str], datasets: list[str], out: Path, progress) -> dict[str, Any]:
-    """Sections A and B: every (data, method) through :func:`eval_tracking`; summaries and run files."""
+def run_accuracy(
+    args, pairs: dict[str, dict[str, str]], datasets: list[str], out: Path, progress
+) -> dict[str, Any]:
+    """Sections A and B: every (data, method) through :func:`eval_tracking`; summaries and run files.
+
+    ``pairs``: ablation pair name -> {variant: weights}; the ``SHIPPED`` pair's d3dpt is section A's.
+    """
     from gsdit.eval.protocols import eval_tracking
 
-    register_shifted_methods(weights)
+    for pair, weights in pairs.items():
+        register_shifted_methods(weights, pair)
     proto = {"num_videos": args.videos}
     if args.quick:
         proto.update(num_queries=QUICK["num_queries"], frames=QUICK["frames"], size=QUICK["size"])
     main_: dict[str, dict] = {}
-    ablation: dict[str, dict] = {}
     files: dict[str, str] = {}
 
     def run(method: str, data: str, **options) -> dict[str, Any]:
@@ -348,20 +364,22 @@ def run_accuracy(args, weights: dict[str, str], datasets: list[str], out: Path, 
         files[f"{data}/{method}"] = _save_run(rep, out)
         return _summary(rep)
 
+    ablation = {pair: {} for pair in pairs}
     for data in datasets:
         # A. The learned tracker and the two weight-free baselines.
         main_[data] = {}
         for method in MAIN_METHODS:
-            options = {"weights": weights["d3dpt"]} if method == "d3dpt" else {}
+            options = {"weights": pairs[SHIPPED]["d3dpt"]} if method == "d3dpt" else {}
             main_[data][method] = run(method, data, **options)
-        # B. Both variants under each depth condition (d3dpt clean is the main-table run).
-        ablation[data] = {v: {} for v in VARIANTS}
-        for variant in VARIANTS:
-            for cond in CONDITIONS:
-                if variant == "d3dpt" and cond == "clean":
-                    ablation[data][variant][cond] = main_[data]["d3dpt"]
-                else:
-                    ablation[data][variant][cond] = run(f"{variant}@{cond}", data)
+        # B. Each pair's two variants under each depth condition (shipped d3dpt clean = the main run).
+        for pair in pairs:
+            res = ablation[pair][data] = {v: {} for v in VARIANTS}
+            for variant in VARIANTS:
+                for cond in CONDITIONS:
+                    if pair == SHIPPED and variant == "d3dpt" and cond == "clean":
+                        res[variant][cond] = main_[data]["d3dpt"]
+                    else:
+                        res[variant][cond] = run(shifted_name(variant, cond, pair), data)
     return {"main": main_, "ablation": ablation, "run_files": files, "protocol": proto}
 
 
@@ -481,8 +499,12 @@ def markdown(doc: dict[str, Any]) -> str:
         "Weights:",
         "",
     ]
-    for v, w in doc["weights"].items():
-        lines.append(f"- {v}: `{w['safetensors']}` sha256 `{w['safetensors_sha256']}`")
+    for pair, by_variant in doc["ablation_weights"].items():
+        for v, w in by_variant.items():
+            init = ((w["config"] or {}).get("model") or {}).get("depth_init", "?")
+            lines.append(
+                f"- {pair} / {v} (depth_init {init}): `{w['safetensors']}` sha256 `{w['safetensors_sha256']}`"
+            )
     if st.get("quick"):
         lines += [
             "",
@@ -526,29 +548,46 @@ def markdown(doc: dict[str, Any]) -> str:
         "",
         "## B. Depth-shift ablation (×100; headline: 3D AJ)",
         "",
-        "The same predictor with the D3D-PT weights and with the RGB-D RAFT ablation's weights (depth "
+        "Per weight pair (both variants trained the same way; `shipped` = the weights of section A), the "
+        "same predictor with the D3D-PT weights and with the RGB-D RAFT ablation's weights (depth "
         "concatenated to RGB at the encoders); the shift is applied to the depth the tracker receives only, "
         "the ground truth stays exact. Conditions: "
         + "; ".join(f"**{c}** — {t}" for c, t in doc["ablation_conditions"].items())
         + f" (fixed seeds, `SHIFT_SEED = {SHIFT_SEED}`). Δ: change of 3D AJ against the clean depth. "
         "The unscaled 3D AJ cannot forgive `rescaled` by construction (shown as a check).",
         "",
-        "| data | variant | depth | 3D AJ | Δ 3D AJ | 3D APD | 3D OA | 2D AJ | 2D <δ avg | 2D OA "
-        "| 3D AJ unscaled | track s/video |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "",
+        "Summary, 3D AJ d3dpt − rgbd_raft per pair and depth (positive: the loosely coupled model leads):",
+        "",
+        "| pair | data | " + " | ".join(CONDITIONS) + " |",
+        "|---|---|" + "---|" * len(CONDITIONS),
     ]
-    for data, by_variant in doc["ablation"].items():
-        for variant, by_cond in by_variant.items():
-            clean = by_cond["clean"]["tapvid3d"]["average_jaccard"]
-            for cond, s in by_cond.items():
-                aj = s["tapvid3d"]["average_jaccard"]
-                delta = "" if cond == "clean" or aj is None or clean is None else f"{100 * (aj - clean):+.1f}"
-                r = _row3(s)
-                lines.append(
-                    f"| {data} | {variant} | {cond} | {r[0]} | {delta} | {' | '.join(r[1:])} | "
-                    f"{_pct(s['tapvid3d_unscaled']['average_jaccard'])} | "
-                    f"{s['track_seconds_per_video']:.2f} |"
-                )
+    for pair, by_data in doc["ablation"].items():
+        for data, by_variant in by_data.items():
+            gaps = []
+            for cond in CONDITIONS:
+                a, b = (by_variant[v][cond]["tapvid3d"]["average_jaccard"] for v in VARIANTS)
+                gaps.append("–" if a is None or b is None else f"{100 * (a - b):+.1f}")
+            lines.append(f"| {pair} | {data} | " + " | ".join(gaps) + " |")
+    lines += [
+        "",
+        "| pair | data | variant | depth | 3D AJ | Δ 3D AJ | 3D APD | 3D OA | 2D AJ | 2D <δ avg | 2D OA "
+        "| 3D AJ unscaled | track s/video |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for pair, by_data in doc["ablation"].items():
+        for data, by_variant in by_data.items():
+            for variant, by_cond in by_variant.items():
+                clean = by_cond["clean"]["tapvid3d"]["average_jaccard"]
+                for cond, s in by_cond.items():
+                    aj = s["tapvid3d"]["average_jaccard"]
+                    delta = "" if cond == "clean" or None in (aj, clean) else f"{100 * (aj - clean):+.1f}"
+                    r = _row3(s)
+                    lines.append(
+                        f"| {pair} | {data} | {variant} | {cond} | {r[0]} | {delta} | {' | '.join(r[1:])} | "
+                        f"{_pct(s['tapvid3d_unscaled']['average_jaccard'])} | "
+                        f"{s['track_seconds_per_video']:.2f} |"
+                    )
     sm = doc.get("speed_memory")
     lines += ["", "## C. Speed and memory", ""]
     if sm is None or "skipped" in sm:
@@ -596,7 +635,11 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     from gsdit.io.atomic import atomic_path
 
     datasets = list(doc["main"])
-    fig, axes = plt.subplots(1, 1 + len(datasets), figsize=(5.6 * (1 + len(datasets)), 4.2), squeeze=False)
+    pairs = list(doc["ablation"])
+    nr, nc = len(pairs), 1 + len(datasets)
+    fig, axes = plt.subplots(nr, nc, figsize=(5.6 * nc, 4.2 * nr), squeeze=False)
+    for r in range(1, nr):
+        axes[r, 0].axis("off")
     ax = axes[0, 0]
 
     def val(v):
@@ -616,20 +659,21 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     ax.set_title("A. accuracy")
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
-    # 2. Ablation: per data set, groups = depth condition, one bar per variant.
-    for k, data in enumerate(datasets):
-        ax = axes[0, 1 + k]
+    # 2. Ablation: a row per weight pair, per data set; groups = depth condition, one bar per variant.
+    for (r, pair), (k, data) in itertools.product(enumerate(pairs), enumerate(datasets)):
+        ax = axes[r, 1 + k]
         x = np.arange(len(CONDITIONS))
         width = 0.8 / len(VARIANTS)
+        res = doc["ablation"][pair][data]
         for i, variant in enumerate(VARIANTS):
-            ys = [val(doc["ablation"][data][variant][c]["tapvid3d"]["average_jaccard"]) for c in CONDITIONS]
+            ys = [val(res[variant][c]["tapvid3d"]["average_jaccard"]) for c in CONDITIONS]
             off = (i - (len(VARIANTS) - 1) / 2) * width
             bars = ax.bar(x + off, ys, width, label=variant, color=f"C{i + 3}")
             ax.bar_label(bars, fmt="%.1f", fontsize=7)
         ax.set_xticks(x, list(CONDITIONS))
         ax.set_ylim(0, 100)
         ax.set_ylabel("3D-AJ ×100 (median scaling)")
-        ax.set_title(f"B. depth shift · {data}")
+        ax.set_title(f"B. depth shift · {pair} weights · {data}")
         ax.legend(fontsize=8)
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("benchmarks/track.py" + (" (quick development run)" if doc["settings"].get("quick") else ""))
@@ -675,6 +719,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--weights-rgbd", default=str(REPO / "weights" / "rgbd-raft-cpu-small"), help="RGB-D RAFT"
     )
+    ap.add_argument(
+        "--ablation-pair",
+        nargs=3,
+        action="append",
+        default=[],
+        metavar=("NAME", "D3DPT", "RGBD"),
+        help="another pair of weights (trained the same way) for the depth-shift ablation; repeatable",
+    )
     ap.add_argument("--data", nargs="+", choices=DATA, default=list(DATA), help="data sets of sections A, B")
     ap.add_argument("--videos", type=int, default=None, help="evaluate only the first N videos of each set")
     ap.add_argument("--skip-memory", action="store_true", help="skip the speed and memory section (C)")
@@ -714,15 +766,17 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     cv2.setNumThreads(args.threads)
     # 1. What is run: weights (checked before anything is spent), data sets, settings.
-    weights_rec = {
-        "d3dpt": _weights_record(args.weights_d3dpt),
-        "rgbd_raft": _weights_record(args.weights_rgbd),
-    }
-    for v, rec in weights_rec.items():
-        got = (rec["config"] or {}).get("variant")
-        if got != v:
-            raise InputError(f"{rec['path']} holds variant {got!r}, expected {v!r}")
-    weights = {"d3dpt": args.weights_d3dpt, "rgbd_raft": args.weights_rgbd}
+    pairs = {SHIPPED: {"d3dpt": args.weights_d3dpt, "rgbd_raft": args.weights_rgbd}}
+    for name, w_d3dpt, w_rgbd in args.ablation_pair:
+        if name in pairs or not name.replace("-", "").replace("_", "").isalnum():
+            raise InputError(f"--ablation-pair name {name!r} is taken or not a plain name (letters, -, _)")
+        pairs[name] = {"d3dpt": w_d3dpt, "rgbd_raft": w_rgbd}
+    pair_rec = {pair: {v: _weights_record(w) for v, w in ws.items()} for pair, ws in pairs.items()}
+    for recs in pair_rec.values():
+        for v, rec in recs.items():
+            got = (rec["config"] or {}).get("variant")
+            if got != v:
+                raise InputError(f"{rec['path']} holds variant {got!r}, expected {v!r}")
     rgbd = default_rgbd_path()
     datasets = {d: "evaluated" if d in args.data else "not requested (--data)" for d in DATA}
     if "rgbd" in args.data and not rgbd.is_dir():
@@ -730,14 +784,15 @@ def main(argv: list[str] | None = None) -> None:
     n_synth = args.videos or len(BENCHMARK_SYNTH_SEEDS)
     doc: dict[str, Any] = {
         "format": "gsdit-bench-track",
-        "version": 1,
+        "version": 2,
         "command": _command(),
         "cwd": str(Path.cwd()),
         "timestamp": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "git_commit": _git_commit(),
         "machine": _machine(args.threads),
         "loadavg_start": list(os.getloadavg()),
-        "weights": weights_rec,
+        "weights": pair_rec[SHIPPED],
+        "ablation_weights": pair_rec,
         "datasets": datasets,
         "settings": {
             "data": list(args.data),
@@ -766,7 +821,7 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     with make_progress() as progress:
         # 2. A + B: accuracy through the protocol.
-        acc = run_accuracy(args, weights, [d for d, s in datasets.items() if s == "evaluated"], out, progress)
+        acc = run_accuracy(args, pairs, [d for d, s in datasets.items() if s == "evaluated"], out, progress)
         doc.update(main=acc["main"], ablation=acc["ablation"], run_files=acc["run_files"])
         # 3. C: speed and memory in fresh processes.
         if args.skip_memory:

@@ -143,6 +143,7 @@ def test_end_to_end_synth_quick(bench, tiny_weights, tmp_path):
         [
             "--weights-d3dpt", tiny_weights["d3dpt"], "--weights-rgbd", tiny_weights["rgbd_raft"],
             "--data", "synth", "--videos", "1", "--quick", "--skip-memory", "--threads", "1",
+            "--ablation-pair", "ref", tiny_weights["d3dpt"], tiny_weights["rgbd_raft"],
             "--out", str(out),
         ]
     )  # fmt: skip
@@ -151,18 +152,32 @@ def test_end_to_end_synth_quick(bench, tiny_weights, tmp_path):
     assert doc["datasets"]["rgbd"].startswith("not requested")
     assert doc["speed_memory"] == {"skipped": "--skip-memory"}
     assert len(doc["weights"]["d3dpt"]["safetensors_sha256"]) == 64
-    abl = doc["ablation"]["synth"]
+    assert set(doc["ablation"]) == {"shipped", "ref"}
+    abl = doc["ablation"]["shipped"]["synth"]
     assert set(abl) == set(bench.VARIANTS) and all(set(c) == set(bench.CONDITIONS) for c in abl.values())
     assert abl["d3dpt"]["clean"] == doc["main"]["synth"]["d3dpt"]
     for s in [*doc["main"]["synth"].values(), *[x for c in abl.values() for x in c.values()]]:
         for g in ("tapvid", "tapvid3d"):
             assert all(0.0 <= v <= 1.0 for v in s[g].values())
+    ref = doc["ablation"]["ref"]["synth"]
+    assert all(set(c) == set(bench.CONDITIONS) for c in ref.values())
+    assert doc["run_files"]["synth/d3dpt-ref@clean"].endswith("tracking-synth-d3dpt-ref-clean.json")
+    # Same weights as the shipped pair here, so the same numbers (the runs are deterministic).
+    assert ref["rgbd_raft"]["noisy"]["tapvid3d"] == abl["rgbd_raft"]["noisy"]["tapvid3d"]
+    # Swapped weights are refused: each variant name must hold that architecture.
+    from gsdit.errors import InputError
+
+    with pytest.raises(InputError, match="variant"):
+        bench.main([*"--data synth --videos 1 --quick --skip-memory --threads 1".split(),
+                    "--ablation-pair", "bad", tiny_weights["rgbd_raft"], tiny_weights["d3dpt"],
+                    "--out", str(tmp_path / "bad")])  # fmt: skip
     # The per-run reports are the protocol's, and the table shows them.
     rep = json.loads((out / doc["run_files"]["synth/d3dpt@noisy"]).read_text())
     assert rep["format"] == "gsdit-eval-tracking" and rep["method"] == "d3dpt@noisy"
     md = (out / "track.md").read_text()
     aj = 100 * doc["main"]["synth"]["dis"]["tapvid3d"]["average_jaccard"]
-    assert f"| synth | dis | {aj:.1f} |" in md and "| synth | rgbd_raft | blurred |" in md
+    assert f"| synth | dis | {aj:.1f} |" in md and "| shipped | synth | rgbd_raft | blurred |" in md
+    assert "| ref | synth | d3dpt | noisy |" in md
     assert (out / "track.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Re-rendering from track.json gives the same table.
     (out / "track.md").unlink()
