@@ -501,7 +501,7 @@ def markdown(doc: dict[str, Any]) -> str:
     ]
     for pair, by_variant in doc["ablation_weights"].items():
         for v, w in by_variant.items():
-            init = ((w["config"] or {}).get("model") or {}).get("depth_init", "?")
+            init = (w["config"] or {}).get("depth_init", "?")
             lines.append(
                 f"- {pair} / {v} (depth_init {init}): `{w['safetensors']}` sha256 `{w['safetensors_sha256']}`"
             )

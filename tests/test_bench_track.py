@@ -177,7 +177,7 @@ def test_end_to_end_synth_quick(bench, tiny_weights, tmp_path):
     md = (out / "track.md").read_text()
     aj = 100 * doc["main"]["synth"]["dis"]["tapvid3d"]["average_jaccard"]
     assert f"| synth | dis | {aj:.1f} |" in md and "| shipped | synth | rgbd_raft | blurred |" in md
-    assert "| ref | synth | d3dpt | noisy |" in md
+    assert "| ref | synth | d3dpt | noisy |" in md and "- ref / rgbd_raft (depth_init target)" in md
     assert (out / "track.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Re-rendering from track.json gives the same table.
     (out / "track.md").unlink()
