@@ -106,6 +106,56 @@ def test_d3dpt_with_tiny_weights(clip, tmp_path, capsys):
     assert "d3dpt" in stdout
 
 
+def test_d3dpt_with_a_cotracker3_initialisation(clip, tmp_path, capsys):
+    """--init cotracker3 loads a checkpoint of the released size (random weights here) and tracks."""
+    torch = pytest.importorskip("torch")
+    from gsdit.tracking.cotracker import CoTracker3Offline
+    from gsdit.tracking.model import D3DPT, D3DPTConfig
+    from gsdit.tracking.weights import save_weights
+
+    d, _ = clip
+    torch.manual_seed(0)
+    save_weights(
+        D3DPT(D3DPTConfig(feature_dim=16, context_dim=16, hidden_dim=16, widths=(8, 8, 16))), tmp_path / "w"
+    )
+    torch.save(CoTracker3Offline().state_dict(), tmp_path / "scaled_offline.pth")
+    out = tmp_path / "o" / "t.npz"
+    argv = ["track", d / "clip.mp4", "--depth", d / "depth.npy", "--weights", tmp_path / "w", "--out", out]
+    extra = ["--init", "cotracker3", "--init-weights", tmp_path / "scaled_offline.pth", "--init-stride", 16]
+    code, _, err = run([*argv, *extra, "--no-vis", "--device", "cpu", "-n", 3], capsys)
+    assert code == 0, err
+    tr = load_tracks(out)
+    assert tr.shape == (3, H, W) and np.isfinite(tr.xy).all()
+    # Bad initialisation options fail before any work, with one line naming the option.
+    np.save(tmp_path / "junk.pth", np.zeros(3))
+    cases = [
+        (["--init", "cotracker3"], "--init-weights"),
+        (["--init", "raft"], "--init"),
+        (["--init-weights", tmp_path / "scaled_offline.pth"], "--init cotracker3"),
+        (["--init", "cotracker3", "--init-weights", tmp_path / "none.pth"], "none.pth"),
+        (["--init", "cotracker3", "--init-weights", tmp_path / "junk.pth"], "junk.pth"),
+        (["--init-stride", 0], "--init-stride"),
+        (["-m", "dis", "--init", "cotracker3"], "--method d3dpt"),
+    ]
+    out2 = tmp_path / "o2" / "t.npz"
+    for opts, needle in cases:
+        argv = [
+            "track",
+            d / "clip.mp4",
+            "--depth",
+            d / "depth.npy",
+            "--weights",
+            tmp_path / "w",
+            "--out",
+            out2,
+        ]
+        if "dis" in opts:
+            argv = [a for a in argv if a not in ("--weights", tmp_path / "w")]
+        code, _, err = run([*argv, *opts], capsys)
+        assert code == 2 and needle in error_line(err), (opts, err)
+        assert not out2.parent.exists(), opts
+
+
 def test_tracks_feed_render_field_from_tracks(clip, tmp_path, capsys):
     d, depth = clip
     tracks = tmp_path / "tracks.npz"

@@ -16,6 +16,7 @@ import numpy as np
 import typer
 
 from gsdit.errors import InputError
+from gsdit.tracking.predictor import INIT_SOURCES
 from gsdit.utils.progress import console, make_progress
 
 __all__ = ["TRACK_OPTIONS", "track_command", "default_vis_path"]
@@ -54,7 +55,7 @@ def _check_device(device: str | None) -> None:
         raise InputError(f"--device {device}: CUDA is not available here")
 
 
-def _d3dpt_predictor(weights: Path | None, device: str | None):
+def _d3dpt_predictor(weights: Path | None, device: str | None, **init):
     """The D3D-PT predictor, loaded before any heavy work so a missing weight file fails first."""
     from gsdit.tracking import MethodUnavailable
     from gsdit.tracking.predictor import D3DPTPredictor, default_weights
@@ -66,7 +67,7 @@ def _d3dpt_predictor(weights: Path | None, device: str | None):
         )
     if weights is not None and not weight_paths(weights)[0].is_file():
         raise InputError(f"--weights not found: {weight_paths(weights)[0]}")
-    return D3DPTPredictor.from_pretrained(weights, device=device)
+    return D3DPTPredictor.from_pretrained(weights, device=device, **init)
 
 
 # `gsdit track`'s own options. The clip and depth options (VIDEO, --depth..., --frames, --size, ...) are
@@ -83,6 +84,27 @@ TRACK_OPTIONS = (
         Path | None,
         typer.Option(
             None, help="D3D-PT weights: NAME, NAME.safetensors or a folder (default: the shipped weights)."
+        ),
+    ),
+    (
+        "init",
+        str,
+        typer.Option(
+            "lk", help="Sparse initial tracks of D3D-PT: lk (weight-free) or cotracker3 (--init-weights)."
+        ),
+    ),
+    (
+        "init_weights",
+        Path | None,
+        typer.Option(
+            None, help="CoTracker3 checkpoint for --init cotracker3 (scaled_offline.pth, or .safetensors)."
+        ),
+    ),
+    (
+        "init_stride",
+        int | None,
+        typer.Option(
+            None, help="Grid spacing (px) of the sparse initial tracks (default: lk 4, cotracker3 8)."
         ),
     ),
     (
@@ -116,6 +138,9 @@ def track_command(
     median_depth: float = 2.0,
     method: str = "d3dpt",
     weights: Path | None = None,
+    init: str = "lk",
+    init_weights: Path | None = None,
+    init_stride: int | None = None,
     query_frame: int = 0,
     frames: int | None = None,
     stride: int = 1,
@@ -146,6 +171,16 @@ def track_command(
         raise InputError(f"--method {method!r} is unknown; choose one of {', '.join(available_methods())}")
     if weights is not None and method != "d3dpt":
         raise InputError(f"--weights is for --method d3dpt, not {method!r}")
+    if method != "d3dpt" and (init != "lk" or init_weights is not None or init_stride is not None):
+        raise InputError(f"--init, --init-weights and --init-stride are for --method d3dpt, not {method!r}")
+    if init not in INIT_SOURCES:
+        raise InputError(f"--init {init!r} is unknown; choose one of {', '.join(INIT_SOURCES)}")
+    if init == "cotracker3" and init_weights is None:
+        raise InputError("--init cotracker3 needs --init-weights PATH (a CoTracker3 checkpoint)")
+    if init != "cotracker3" and init_weights is not None:
+        raise InputError("--init-weights goes with --init cotracker3")
+    if init_stride is not None and init_stride < 1:
+        raise InputError(f"--init-stride must be >= 1, got {init_stride}")
     if vis is not None and no_vis:
         raise InputError("give either --vis PATH or --no-vis, not both")
     if vis_stride < 1:
@@ -157,7 +192,8 @@ def track_command(
         _check_output(vis_path, "--vis", ".mp4")
         if vis_path.resolve() == out.resolve():
             raise InputError(f"--vis and --out are the same file: {out}")
-    predictor = _d3dpt_predictor(weights, device) if method == "d3dpt" else None
+    init_opts = {"init": init, "init_weights": init_weights, "init_stride": init_stride}
+    predictor = _d3dpt_predictor(weights, device, **init_opts) if method == "d3dpt" else None
 
     # 2. The clip and its depth, as `gsdit render` loads them.
     clip = _load_source_clip(video, frames, stride, start, size, resize_mode, fps, fov, intrinsics, pattern)

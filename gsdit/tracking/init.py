@@ -11,6 +11,9 @@ Dense interpolation (DOT's nearest-track rule): in target frame t, each query-fr
 of the nearest (in the query frame) grid track still alive at t, ``x_t = x_q + (p_t^k − p_q^k)``. With no
 live track the pixel stays where it is. Initial depth is the query frame's depth at the pixel,
 d_t = D_q(x_q), and initial visibility v_t = 1 (the network refines all three).
+
+Optional sparse source: CoTracker3 from a local checkpoint (:mod:`gsdit.tracking.cotracker`,
+``D3DPTPredictor(init="cotracker3", init_weights=...)``), on the same grid.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from scipy.ndimage import distance_transform_edt
 
 from gsdit.camera.intrinsics import pixel_grid
 
-__all__ = ["SparseGridTracks", "lk_grid_tracks", "nearest_dense", "dense_init"]
+__all__ = ["SparseGridTracks", "grid_points", "lk_grid_tracks", "nearest_dense", "dense_init"]
 
 
 @dataclass
@@ -40,6 +43,14 @@ def _grey(frame: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2GRAY)
 
 
+def grid_points(H: int, W: int, stride: int) -> np.ndarray:  # [N, 2] float32, row-major
+    """Pixel centres of every ``stride``-th pixel from ``stride // 2``: the sparse sources' query grid."""
+    ys = np.arange(stride // 2, H, stride)
+    xs = np.arange(stride // 2, W, stride)
+    gx, gy = np.meshgrid(xs + 0.5, ys + 0.5)
+    return np.stack([gx.ravel(), gy.ravel()], axis=-1).astype(np.float32)
+
+
 def lk_grid_tracks(
     frames: np.ndarray,  # [T, H, W, 3] uint8
     query_frame: int = 0,
@@ -51,10 +62,7 @@ def lk_grid_tracks(
     """Chained pyramidal LK of a ``stride``-spaced grid of query-frame pixels (module docstring)."""
     T, H, W = frames.shape[:3]
     q = int(query_frame)
-    ys = np.arange(stride // 2, H, stride)
-    xs = np.arange(stride // 2, W, stride)
-    gx, gy = np.meshgrid(xs + 0.5, ys + 0.5)
-    p0 = np.stack([gx.ravel(), gy.ravel()], axis=-1).astype(np.float32)
+    p0 = grid_points(H, W, stride)
     N = p0.shape[0]
     xy = np.empty((T, N, 2), np.float32)
     alive = np.zeros((T, N), bool)

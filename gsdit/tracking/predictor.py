@@ -10,6 +10,9 @@ after another), so the network's working memory does not depend on the video len
 arrays do. Frames of any size are padded (edge replication) to a multiple of 8, and at least to the
 network's ``min_size`` (64 px with 4 correlation levels), and the results cropped.
 On CUDA the network runs under bfloat16 autocast by default (``dtype``).
+
+The sparse tracks of the initialisation come from LK (weight-free, default) or, with
+``init="cotracker3", init_weights=PATH``, from a CoTracker3 checkpoint (:mod:`gsdit.tracking.cotracker`).
 """
 
 from __future__ import annotations
@@ -28,15 +31,16 @@ import torch.nn.functional as F
 from gsdit.camera.intrinsics import pixel_grid
 from gsdit.errors import InputError
 from gsdit.tracking.baselines import _check_inputs
-from gsdit.tracking.init import lk_grid_tracks, nearest_dense
+from gsdit.tracking.init import SparseGridTracks, lk_grid_tracks, nearest_dense
 from gsdit.tracking.model import D3DPT, FACTOR
 from gsdit.tracking.tracks import Tracks
 
-__all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME"]
+__all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME", "INIT_SOURCES"]
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_WEIGHTS_NAME = "d3dpt-cpu-small"
+INIT_SOURCES = ("lk", "cotracker3")
 
 
 def _weight_dirs() -> list[Path]:
@@ -85,7 +89,9 @@ class D3DPTPredictor:
         dtype: torch.dtype | None = None,  # autocast dtype; default bfloat16 on CUDA, float32 on CPU
         batch_size: int | None = None,  # target frames per forward; default 8 on CUDA, 2 on CPU
         iters: int | None = None,  # refinement iterations (default: the model's)
-        init_stride: int = 4,  # grid spacing of the LK initialisation (px)
+        init: str = "lk",  # sparse source of the initialisation: "lk" (weight-free) or "cotracker3"
+        init_weights=None,  # CoTracker3: a checkpoint path (.pth / .safetensors) or a loaded network
+        init_stride: int | None = None,  # grid spacing of the sparse tracks (px); default 4 LK, 8 CoTracker3
     ) -> None:
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         self.model = model.to(self.device).eval()
@@ -95,7 +101,33 @@ class D3DPTPredictor:
         if self.batch_size < 1:
             raise InputError(f"batch_size must be >= 1, got {batch_size}")
         self.iters = iters
+        if init not in INIT_SOURCES:
+            raise InputError(f"init must be one of {', '.join(INIT_SOURCES)}, got {init!r}")
+        if (init == "cotracker3") != (init_weights is not None):
+            raise InputError("init_weights (a CoTracker3 checkpoint) goes with init='cotracker3', only there")
+        self.init = init
+        if init_stride is None:
+            init_stride = 8 if init == "cotracker3" else 4
         self.init_stride = int(init_stride)
+        if self.init_stride < 1:
+            raise InputError(f"init_stride must be >= 1, got {init_stride}")
+        self.cotracker = None
+        if init == "cotracker3":
+            from gsdit.tracking.cotracker import load_cotracker3
+
+            if isinstance(init_weights, torch.nn.Module):  # an already loaded network
+                self.cotracker = init_weights.to(self.device).eval()
+            else:
+                self.cotracker = load_cotracker3(init_weights, device=self.device)
+
+    def sparse_tracks(self, frames: np.ndarray, query_frame: int) -> SparseGridTracks:
+        """The sparse grid tracks of the initialisation (LK, or CoTracker3 under bf16 on CUDA)."""
+        if self.cotracker is None:
+            return lk_grid_tracks(frames, query_frame, stride=self.init_stride)
+        from gsdit.tracking.cotracker import cotracker_grid_tracks
+
+        amp = self.device.type == "cuda" and self.dtype == torch.bfloat16
+        return cotracker_grid_tracks(frames, query_frame, self.init_stride, self.cotracker, amp=amp)
 
     @classmethod
     def from_pretrained(cls, path: str | os.PathLike | None = None, device=None, **kw) -> D3DPTPredictor:
@@ -128,7 +160,7 @@ class D3DPTPredictor:
         yield [q], grid[None].copy(), d_q[None].copy(), np.ones((1, H, W), bool)
         if T == 1:
             return
-        sparse = lk_grid_tracks(frames, q, stride=self.init_stride)
+        sparse = self.sparse_tracks(frames, q)
         # Pad to a multiple of 8, and at least to the network's minimum size (small videos).
         ph = max((-H) % FACTOR, self.model.min_size - H)
         pw = max((-W) % FACTOR, self.model.min_size - W)
