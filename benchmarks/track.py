@@ -502,9 +502,9 @@ def markdown(doc: dict[str, Any]) -> str:
     for pair, by_variant in doc["ablation_weights"].items():
         for v, w in by_variant.items():
             init = (w["config"] or {}).get("depth_init", "?")
-            lines.append(
-                f"- {pair} / {v} (depth_init {init}): `{w['safetensors']}` sha256 `{w['safetensors_sha256']}`"
-            )
+            path = Path(w["safetensors"])
+            path = path.relative_to(REPO) if path.is_relative_to(REPO) else path
+            lines.append(f"- {pair} / {v} (depth_init {init}): `{path}` sha256 `{w['safetensors_sha256']}`")
     if st.get("quick"):
         lines += [
             "",
