@@ -114,3 +114,24 @@ def test_wheel_ships_the_default_weights(tmp_path):
             member = names[f"share/gsdit/weights/{f}"]
             shipped = (root / "weights" / f).read_bytes()
             assert hashlib.sha256(z.read(member)).digest() == hashlib.sha256(shipped).digest()
+
+
+@pytest.mark.parametrize(
+    "name, variant, depth_init",
+    [
+        ("d3dpt-cpu-small", "d3dpt", "target"),
+        ("rgbd-raft-cpu-small", "rgbd_raft", "target"),
+        ("d3dpt-refinit-cpu-small", "d3dpt", "reference"),
+        ("rgbd-raft-refinit-cpu-small", "rgbd_raft", "reference"),
+    ],
+)
+def test_every_shipped_pair_loads_as_its_model_card_says(name, variant, depth_init):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "weights"
+    model = load_weights(root / name)
+    assert model.cfg.variant == variant and model.cfg.depth_init == depth_init
+    doc = json.loads((root / f"{name}.json").read_text())
+    assert doc["meta"]["steps"] == 1000
+    assert f"`{name}.safetensors`" in (root / "README.md").read_text()
+    assert (root / f"{name}.train_log.csv").is_file() and (root / f"{name}.loss_curve.png").is_file()
