@@ -47,7 +47,11 @@ def test_resuming_gives_the_same_next_losses_and_weights(tmp_path):
     full = train_dit("tiny-cpu", dict(ov, run_name="full"))
     part = train_dit("tiny-cpu", dict(ov, run_name="part", stop_after_steps=2))  # "interrupted" at step 2
     assert sorted(_losses(part)) == [1, 2] and not (part / "final").exists()
-    assert (part / "checkpoints" / "checkpoint-0000002").is_dir()
+    ckpt = part / "checkpoints" / "checkpoint-0000002"
+    # The run position and the EMA are JSON + safetensors: nothing there is unpickled on resume
+    # (accelerate pickles registered custom objects and reads them with weights_only=False).
+    assert json.loads((ckpt / "train_state.json").read_text())["global_step"] == 2
+    assert (ckpt / "ema.safetensors").is_file() and not list(ckpt.glob("custom_checkpoint_*"))
     with pytest.raises(InputError, match="learning_rate"):
         train_dit("tiny-cpu", dict(ov, resume=str(part), learning_rate=1.0))
     resumed = train_dit("tiny-cpu", dict(ov, resume=str(part)))
@@ -61,6 +65,11 @@ def test_resuming_gives_the_same_next_losses_and_weights(tmp_path):
         assert torch.equal(pa, pb), name  # optimiser, LR schedule and EMA were restored too
     with pytest.raises(InputError, match="already has checkpoints"):
         train_dit("tiny-cpu", dict(ov, run_name="part"))
+    # A checkpoint without the JSON run state (an older gsdit's) is refused with one line.
+    last = sorted((part / "checkpoints").glob("checkpoint-*"))[-1]
+    (last / "train_state.json").unlink()
+    with pytest.raises(InputError, match="train_state.json"):
+        train_dit("tiny-cpu", dict(ov, resume=str(last)))
 
 
 def test_tiny_cpu_run_writes_logs_curve_checkpoint_and_sample(tmp_path):

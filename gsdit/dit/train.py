@@ -17,7 +17,8 @@ Run folder::
     RUN/base/                             tiny random base (only when base_model is None)
     RUN/data/                             synthetic toy samples (only when no data is given)
     RUN/cache/                            prepare_dataset output (unless cache_dir is given)
-    RUN/checkpoints/checkpoint-0000100/   accelerate state: model, optimiser, LR scheduler, RNG, EMA, position
+    RUN/checkpoints/checkpoint-0000100/   accelerate state (model safetensors, optimiser, LR scheduler, RNG;
+                                          read with weights_only=True) + train_state.json, ema.safetensors
     RUN/logs/train_log.csv                step, loss, lr, grad_norm, elapsed_s, samples_per_s
     RUN/logs/tensorboard/                 when tensorboard is installed
     RUN/loss_curve.png
@@ -58,7 +59,7 @@ _CSV_FIELDS = ["step", "loss", "lr", "grad_norm", "elapsed_s", "samples_per_s"]
 
 
 class _TrainState:
-    """Position of the run, saved with each checkpoint (accelerate custom object)."""
+    """Position of the run, saved with each checkpoint as JSON (:func:`_save_run_state`)."""
 
     def __init__(self) -> None:
         self.global_step = 0  # optimiser steps done
@@ -69,6 +70,59 @@ class _TrainState:
 
     def load_state_dict(self, d: dict) -> None:
         self.global_step, self.micro_step = int(d["global_step"]), int(d["micro_step"])
+
+
+STATE_FILE = "train_state.json"  # position of the run (+ the EMA's scalars), per checkpoint
+EMA_FILE = "ema.safetensors"  # the EMA's shadow parameters
+
+
+def _save_run_state(folder: Path, state: _TrainState, ema) -> None:
+    """The run position and the EMA beside accelerate's state, as JSON and safetensors (no pickle).
+
+    accelerate pickles objects registered with ``register_for_checkpointing`` and reads them back with
+    ``weights_only=False``; keeping them out of it means resuming never unpickles anything (accelerate
+    reads its own files with ``weights_only=True``).
+    """
+    from safetensors.torch import save_file
+
+    doc = {"format": "gsdit-dit-train-state", "version": 1, **state.state_dict()}
+    if ema is not None:
+        sd = dict(ema.state_dict())
+        shadow = sd.pop("shadow_params")
+        save_file(
+            {f"shadow.{i:05d}": t.detach().cpu().contiguous() for i, t in enumerate(shadow)},
+            folder / EMA_FILE,
+        )
+        doc["ema"] = sd
+    (folder / STATE_FILE).write_text(json.dumps(doc, indent=1) + "\n")
+
+
+def _load_run_state(folder: Path, state: _TrainState, ema, device) -> None:
+    """Inverse of :func:`_save_run_state`; a one-line :class:`InputError` if the files are not there."""
+    from safetensors.torch import load_file
+
+    f = folder / STATE_FILE
+    if not f.is_file():
+        raise InputError(
+            f"resume: {folder} has no {STATE_FILE} (a checkpoint of an older gsdit, whose run state is "
+            "pickled; it is not resumed, to avoid unpickling)"
+        )
+    try:
+        doc = json.loads(f.read_text())
+        state.load_state_dict(doc)
+    except (ValueError, KeyError, TypeError) as e:
+        raise InputError(f"resume: cannot read {f} ({type(e).__name__}: {e})") from None
+    if ema is None:
+        return
+    if "ema" not in doc or not (folder / EMA_FILE).is_file():
+        raise InputError(f"resume: {folder} holds no EMA state, but ema is on")
+    tensors = load_file(str(folder / EMA_FILE))
+    shadow = [tensors[f"shadow.{i:05d}"].to(device) for i in range(len(tensors))]
+    if len(shadow) != len(ema.shadow_params) or any(
+        a.shape != b.shape for a, b in zip(shadow, ema.shadow_params, strict=True)
+    ):
+        raise InputError(f"resume: {folder / EMA_FILE} does not match the model's parameters")
+    ema.load_state_dict({**doc["ema"], "shadow_params": shadow})
 
 
 def _step_generator(seed: int, process: int, micro_step: int) -> torch.Generator:
@@ -359,10 +413,8 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
         transformer, optimizer, loader, lr_scheduler
     )
     state = _TrainState()
-    accelerator.register_for_checkpointing(state)
     if ema is not None:
         ema.to(accelerator.device)
-        accelerator.register_for_checkpointing(ema)
 
     # 5. Resume
     log_csv = run / "logs" / "train_log.csv"
@@ -370,6 +422,7 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     if resume_from is not None:
         logger.info("resuming from %s", resume_from)
         accelerator.load_state(str(resume_from))
+        _load_run_state(resume_from, state, ema, accelerator.device)
         rows = [r for r in _read_csv(log_csv) if int(r["step"]) <= state.global_step]
     if accelerator.is_main_process:
         _write_csv(log_csv, rows)
@@ -469,13 +522,13 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
                         tb.add_scalar("train/loss", step_loss, state.global_step)
                         tb.add_scalar("train/lr", float(row["lr"]), state.global_step)
             if state.global_step % cfg.checkpointing_steps == 0 or state.global_step == cfg.max_train_steps:
-                _save_checkpoint(accelerator, run, state.global_step, cfg.checkpoints_total_limit)
+                _save_checkpoint(accelerator, run, state, ema, cfg.checkpoints_total_limit)
             if state.global_step >= cfg.max_train_steps:
                 done = True
                 break
             if cfg.stop_after_steps is not None and state.global_step - start_step >= cfg.stop_after_steps:
                 if state.global_step % cfg.checkpointing_steps:
-                    _save_checkpoint(accelerator, run, state.global_step, cfg.checkpoints_total_limit)
+                    _save_checkpoint(accelerator, run, state, ema, cfg.checkpoints_total_limit)
                 logger.info(
                     "stopping at step %d (stop_after_steps); resume=%s continues", state.global_step, run
                 )
@@ -519,8 +572,10 @@ def _check_resume_config(cfg: TrainConfig, run: Path) -> None:
         raise InputError(f"resume={run}: config differs from the run's config.yaml (run, now): {diff}")
 
 
-def _save_checkpoint(accelerator, run: Path, step: int, limit: int | None) -> None:
-    """accelerate state into checkpoints/checkpoint-STEP, written under a .partial name then renamed."""
+def _save_checkpoint(accelerator, run: Path, state: _TrainState, ema, limit: int | None) -> None:
+    """accelerate state and :func:`_save_run_state` into checkpoints/checkpoint-STEP, written under a
+    .partial name then renamed."""
+    step = state.global_step
     ckpts = run / "checkpoints"
     final = ckpts / f"checkpoint-{step:07d}"
     tmp = ckpts / f"checkpoint-{step:07d}.partial"
@@ -529,6 +584,8 @@ def _save_checkpoint(accelerator, run: Path, step: int, limit: int | None) -> No
         tmp.mkdir(parents=True)
     accelerator.wait_for_everyone()
     accelerator.save_state(str(tmp))
+    if accelerator.is_main_process:
+        _save_run_state(tmp, state, ema)
     accelerator.wait_for_everyone()
     if accelerator.is_main_process:
         shutil.rmtree(final, ignore_errors=True)
