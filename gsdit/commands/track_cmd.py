@@ -57,14 +57,9 @@ def _check_device(device: str | None) -> None:
 
 def _d3dpt_predictor(weights: Path | None, device: str | None, **init):
     """The D3D-PT predictor, loaded before any heavy work so a missing weight file fails first."""
-    from gsdit.tracking import MethodUnavailable
-    from gsdit.tracking.predictor import D3DPTPredictor, default_weights
+    from gsdit.tracking.predictor import D3DPTPredictor
     from gsdit.tracking.weights import weight_paths
 
-    if weights is None and not weight_paths(default_weights())[0].is_file():
-        raise MethodUnavailable(
-            f"method d3dpt needs trained weights: none at {default_weights()}; pass --weights PATH"
-        )
     if weights is not None and not weight_paths(weights)[0].is_file():
         raise InputError(f"--weights not found: {weight_paths(weights)[0]}")
     return D3DPTPredictor.from_pretrained(weights, device=device, **init)

@@ -65,12 +65,8 @@ def available_methods() -> dict[str, str]:
 
 
 def _d3dpt(frames, depth, K, **options) -> DenseTracker:
-    from gsdit.tracking.predictor import D3DPTTracker, default_weights
-    from gsdit.tracking.weights import weight_paths
+    from gsdit.tracking.predictor import D3DPTTracker
 
-    weights = options.get("weights")
-    if weights is None and not weight_paths(default_weights())[0].is_file():
-        raise MethodUnavailable(f"method 'd3dpt' needs trained weights; none at {default_weights()}")
     return D3DPTTracker(frames, depth, K, **options)
 
 

@@ -131,12 +131,21 @@ class D3DPTPredictor:
 
     @classmethod
     def from_pretrained(cls, path: str | os.PathLike | None = None, device=None, **kw) -> D3DPTPredictor:
-        """Load ``path`` (``NAME``, ``NAME.safetensors`` or a folder; default: the shipped weights)."""
-        dev = str(torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu")))
-        p = default_weights() if path is None else Path(path)
+        """Load ``path`` (``NAME``, ``NAME.safetensors`` or a folder; default: the shipped weights).
+
+        Without ``path`` and without shipped weights: :class:`~gsdit.tracking.api.MethodUnavailable`.
+        """
+        from gsdit.tracking.api import MethodUnavailable
         from gsdit.tracking.weights import weight_paths
 
+        dev = str(torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu")))
+        p = default_weights() if path is None else Path(path)
         st, _ = weight_paths(p)
+        if path is None and not st.is_file():
+            raise MethodUnavailable(
+                f"method 'd3dpt' needs trained weights; none at {p} (pass weights / --weights PATH, "
+                "or set GSDIT_WEIGHTS)"
+            )
         return cls(_cached_model(str(st.resolve()), dev), device=dev, **kw)
 
     def _tensor(self, a: np.ndarray) -> torch.Tensor:
