@@ -273,18 +273,15 @@ def _latest_checkpoint(out: Path) -> Path | None:
 def _save_checkpoint(out: Path, net: D3DPT, opt, sched, step: int, elapsed: float) -> None:
     from safetensors.torch import save_file
 
-    d = out / "checkpoints" / f"step-{step:07d}"
-    tmp = d.with_name(d.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    save_file(
-        {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()},
-        str(tmp / "model.safetensors"),
-    )
-    torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict()}, tmp / "optimizer.pt")
-    (tmp / "state.json").write_text(json.dumps({"step": step, "elapsed_s": elapsed}) + "\n")
-    shutil.rmtree(d, ignore_errors=True)
-    tmp.rename(d)
+    from gsdit.io.atomic import atomic_dir
+
+    with atomic_dir(out / "checkpoints" / f"step-{step:07d}") as tmp:
+        save_file(
+            {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()},
+            str(tmp / "model.safetensors"),
+        )
+        torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict()}, tmp / "optimizer.pt")
+        (tmp / "state.json").write_text(json.dumps({"step": step, "elapsed_s": elapsed}) + "\n")
     for old in sorted((out / "checkpoints").glob("step-*[0-9]"))[:-2]:  # keep the last two
         shutil.rmtree(old, ignore_errors=True)
 
