@@ -46,7 +46,7 @@ except ImportError:  # running from a checkout without `pip install -e .`
 import numpy as np
 import torch
 
-from gsdit.io.atomic import atomic_path
+from gsdit.io.atomic import atomic_path, save_figure
 from gsdit.render import rasterize
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -277,9 +277,7 @@ def save_plot(results: dict[str, Any], path: Path) -> None:
     ax.set_title(f"gsdit.render on {results['environment']['cpu_count']} CPU cores")
     ax.legend()
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def save_image(scene: Scene, path: Path) -> None:
@@ -359,9 +357,7 @@ def save_rgbd_outputs(rgbd: dict[str, Any], out: Path) -> None:
     ax2.set_ylim(0, 1)
     ax.set_title("7-Scenes: novel views of frame 0 in the real cameras")
     fig.tight_layout()
-    with atomic_path(out / "render_rgbd.png") as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    save_figure(fig, out / "render_rgbd.png", dpi=120)
 
 
 # ----------------------------------------------------------------------------------------------------

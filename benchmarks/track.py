@@ -632,7 +632,7 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gsdit.io.atomic import atomic_path
+    from gsdit.io.atomic import save_figure
 
     datasets = list(doc["main"])
     pairs = list(doc["ablation"])
@@ -678,9 +678,7 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("benchmarks/track.py" + (" (quick development run)" if doc["settings"].get("quick") else ""))
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def _jsonable(x: Any) -> Any:

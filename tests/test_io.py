@@ -350,3 +350,24 @@ def test_atomic_outputs_get_normal_permissions(tmp_path):
         os.umask(mask)
     assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
     assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755
+
+
+def test_save_figure_writes_atomically_and_closes_pyplot_figures(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+
+    from gsdit.io.atomic import save_figure
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [1, 0])
+    assert save_figure(fig, tmp_path / "a.png", dpi=50) == tmp_path / "a.png"
+    assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not plt.fignum_exists(fig.number)  # pyplot's figure is closed
+    save_figure(Figure(), tmp_path / "b.svg")  # a bare Figure: format from the suffix
+    assert b"<svg" in (tmp_path / "b.svg").read_bytes()[:400]
+    save_figure(Figure(), tmp_path / "c")  # no suffix: PNG
+    assert (tmp_path / "c").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.svg", "c"]  # no temporaries left

@@ -16,7 +16,7 @@ from gsdit.camera.intrinsics import default_K, validate_K
 from gsdit.camera.se3 import invert_se3, rotation_angle, transform_points
 from gsdit.camera.trajectory import Trajectory, validate_trajectory
 from gsdit.errors import InputError
-from gsdit.io.atomic import atomic_path
+from gsdit.io.atomic import save_figure
 
 __all__ = ["preview_trajectory", "estimate_pivot"]
 
@@ -287,5 +287,4 @@ def preview_trajectory(
     if all(r is None for r in rels):
         axa.text(0.5, 0.5, "needs source poses", transform=axa.transAxes, ha="center", color="0.4")
 
-    with atomic_path(out_path) as tmp:
-        fig.savefig(tmp, format=out_path.suffix.lstrip(".").lower())
+    save_figure(fig, out_path)

@@ -191,7 +191,7 @@ def plot_loss_curve(csv_path: str | Path, png_path: str | Path, title: str = "GS
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gsdit.io.atomic import atomic_path
+    from gsdit.io.atomic import save_figure
 
     rows = _read_csv(Path(csv_path))
     if not rows:
@@ -210,11 +210,7 @@ def plot_loss_curve(csv_path: str | Path, png_path: str | Path, title: str = "GS
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    png_path = Path(png_path)
-    with atomic_path(png_path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return png_path
+    return save_figure(fig, png_path)
 
 
 def _make_optimizer(cfg: TrainConfig, params):

@@ -905,7 +905,7 @@ def plot_tracking(reports: list[dict[str, Any]], path: str | Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gsdit.io.atomic import atomic_path
+    from gsdit.io.atomic import save_figure
 
     groups = [g for g in ("tapvid", "tapvid3d") if any(g in r["metrics"] for r in reports)]
     fig, axes = plt.subplots(1, len(groups), figsize=(5.2 * len(groups), 4.0), squeeze=False)
@@ -929,9 +929,7 @@ def plot_tracking(reports: list[dict[str, Any]], path: str | Path) -> None:
         ax.set_title(f"{title} · {reports[0]['data']}")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def plot_novel_view(report: dict[str, Any], path: str | Path) -> None:
@@ -941,7 +939,7 @@ def plot_novel_view(report: dict[str, Any], path: str | Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gsdit.io.atomic import atomic_path
+    from gsdit.io.atomic import save_figure
 
     c = report["curves"]
     x = c["frame"] if "frame" in c else list(range(len(c["psnr"])))
@@ -964,6 +962,4 @@ def plot_novel_view(report: dict[str, Any], path: str | Path) -> None:
         title = "frame 0 rendered into the recorded cameras"
     fig.suptitle(f"novel view · {report['data']} · {title}")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)

@@ -318,7 +318,7 @@ def plot_loss_curve(csv_path: str | Path, png_path: str | Path, title: str = "D3
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gsdit.io.atomic import atomic_path
+    from gsdit.io.atomic import save_figure
 
     with open(csv_path, newline="") as f:
         rows = list(csv.DictReader(f))
@@ -344,11 +344,7 @@ def plot_loss_curve(csv_path: str | Path, png_path: str | Path, title: str = "D3
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    png_path = Path(png_path)
-    with atomic_path(png_path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return png_path
+    return save_figure(fig, png_path)
 
 
 def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
