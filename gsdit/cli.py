@@ -20,6 +20,7 @@ import typer
 from gsdit.commands import eval_app, synth_app
 from gsdit.commands.track_cmd import TRACK_OPTIONS, track_command
 from gsdit.errors import InputError
+from gsdit.utils.overrides import parse_overrides
 from gsdit.utils.progress import console, err_console, make_progress
 
 __all__ = ["app", "main"]
@@ -571,16 +572,6 @@ def depth_cmd(
     console.print(f"depth: {d.shape[0]} frames {d.shape[2]}x{d.shape[1]} written to {out}")
 
 
-def _parse_overrides(items: list[str]) -> dict[str, str]:
-    overrides = {}
-    for item in items:
-        if "=" not in item:
-            raise InputError(f"--set expects FIELD=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        overrides[k.strip()] = v.strip()
-    return overrides
-
-
 @train_app.command("dit")
 def train_dit_cmd(
     config: str = typer.Option("tiny-cpu", help="Preset (tiny-cpu, paper) or a YAML/JSON config file."),
@@ -593,7 +584,7 @@ def train_dit_cmd(
     """
     from gsdit.dit.train import train_dit
 
-    overrides = _parse_overrides(set_)
+    overrides = parse_overrides(set_)
     if resume:
         overrides["resume"] = resume
     run = train_dit(config, overrides)
@@ -614,16 +605,9 @@ def train_tracker_cmd(
 
     The options are the fields of gsdit.tracking.train.TrainConfig (steps, lr, crop, iters, ...).
     """
-    import json
-
     from gsdit.tracking.train import resolve_config, train_tracker
 
-    overrides: dict = {}
-    for k, v in _parse_overrides(set_).items():
-        try:
-            overrides[k] = json.loads(v)
-        except json.JSONDecodeError:
-            overrides[k] = v
+    overrides = parse_overrides(set_, json_values=True)
     if variant not in ("d3dpt", "rgbd_raft"):
         raise InputError(f"--variant must be d3dpt or rgbd_raft, got {variant!r}")
     overrides.update(data=str(data), out=str(out), variant=variant)

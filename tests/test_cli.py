@@ -229,3 +229,21 @@ def test_train_dit_command_runs_a_tiny_preset(tmp_path, capsys):
     assert len(rows) >= 4 and (tmp_path / "t" / "loss_curve.png").exists()
     code, _, err = run(["train", "dit", "--config", "nope"], capsys)
     assert code == 2 and "nope" in err
+
+
+def test_set_overrides_are_parsed_once_for_every_training_command():
+    from gsdit.errors import InputError
+    from gsdit.utils.overrides import parse_overrides
+
+    items = ["steps=12", " crop_sizes = [128, 256]", 'model={"depth_init": "reference"}', "data=/a=b"]
+    items.append("x=abc")
+    assert parse_overrides(items, json_values=True) == {
+        "steps": 12,
+        "crop_sizes": [128, 256],
+        "model": {"depth_init": "reference"},
+        "data": "/a=b",  # split at the first '='
+        "x": "abc",  # not JSON: stays a string
+    }
+    assert parse_overrides(["steps=12"]) == {"steps": "12"}  # strings for configs that parse them
+    with pytest.raises(InputError, match="--set expects FIELD=VALUE, got 'steps'"):
+        parse_overrides(["steps"])

@@ -50,6 +50,7 @@ import torch
 
 from gsdit.dit.config import TrainConfig, dump_config, load_config
 from gsdit.errors import InputError
+from gsdit.utils.overrides import parse_overrides
 
 __all__ = ["train_dit", "resolve_run", "plot_loss_curve", "main"]
 
@@ -715,15 +716,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resume", default=None, help="run folder or checkpoint folder to continue")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    overrides = {}
-    for item in args.set:
-        if "=" not in item:
-            parser.error(f"--set expects FIELD=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        overrides[k.strip()] = v.strip()
-    if args.resume:
-        overrides["resume"] = args.resume
     try:
+        overrides = parse_overrides(args.set)
+        if args.resume:
+            overrides["resume"] = args.resume
         run = train_dit(args.config, overrides)
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -51,6 +51,7 @@ import torch.nn.functional as F
 
 from gsdit.errors import InputError
 from gsdit.tracking.model import D3DPT, D3DPTConfig
+from gsdit.utils.overrides import parse_overrides
 
 __all__ = [
     "TrainConfig",
@@ -127,13 +128,6 @@ PRESETS: dict[str, dict] = {
         model=dict(feature_dim=256, context_dim=128, hidden_dim=128, motion_dim=128, widths=(64, 96, 128)),
     ),
 }
-
-
-def _parse_value(text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
 
 
 def resolve_config(preset: str, overrides: dict | None = None) -> TrainConfig:
@@ -465,12 +459,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--variant", choices=["d3dpt", "rgbd_raft"])
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an option")
     a = p.parse_args(argv)
-    over = {}
-    for kv in a.set:
-        if "=" not in kv:
-            raise InputError(f"--set takes KEY=VALUE, got {kv!r}")
-        k, v = kv.split("=", 1)
-        over[k] = _parse_value(v)
+    over = parse_overrides(a.set, json_values=True)
     for k in ("data", "out", "variant"):
         if getattr(a, k) is not None:
             over[k] = getattr(a, k)
@@ -479,4 +468,10 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    try:
+        main()
+    except InputError as e:  # one line and exit 2, as the gsdit CLI does
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
