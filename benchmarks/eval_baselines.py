@@ -10,7 +10,7 @@ Each evaluation is the same as one CLI command (listed in the written ``eval_bas
     gsdit eval novel-view --data D --json benchmarks/results/novel-view-D.json           # D: synth, rgbd
 
 plus one plot per data set with both methods (``tracking-D.png``). The synthetic set is the fixed
-held-out one of :mod:`gsdit.eval.constants` (seeds 0..7, 24 frames at 256×256), which training never
+held-out one of :mod:`gsdit.core.seeds` (seeds 0..7, 24 frames at 256×256), which training never
 uses. ``--throughput N`` times the training-set generator on N sequences; ``--dataset DIR`` records the
 size of a training set. ``eval_baselines.md`` is always re-rendered from the JSON files in the folder.
 """
@@ -24,7 +24,7 @@ import platform
 import time
 from pathlib import Path
 
-from gsdit.eval.constants import BENCHMARK_SYNTH_SEEDS, EVAL_NUM_QUERIES
+from gsdit.core.seeds import BENCHMARK_SYNTH_SEEDS, EVAL_NUM_QUERIES
 from gsdit.eval.protocols import eval_novel_view, eval_tracking, plot_tracking, write_report
 from gsdit.utils.progress import console, make_progress
 
@@ -100,7 +100,7 @@ def _markdown(out: Path, seconds: float | None) -> str:
         "## Point tracking (×100)",
         "",
         f"Held-out synthetic set: seeds {BENCHMARK_SYNTH_SEEDS[0]}..{BENCHMARK_SYNTH_SEEDS[-1]} "
-        "(gsdit/eval/constants.py), 24 frames at 256×256, exact dense ground truth from frame 0. RGB-D: the "
+        "(gsdit/core/seeds.py), 24 frames at 256×256, exact dense ground truth from frame 0. RGB-D: the "
         "96-frame 7-Scenes recording as 4 clips of 24 frames, ground truth from sensor depth and poses "
         "(gsdit/eval/rgbd_gt.py). "
         f"{EVAL_NUM_QUERIES} fixed random query pixels per video, TAP-Vid 'first' mode, 2D on a 256×256 "

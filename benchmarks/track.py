@@ -65,6 +65,8 @@ from typing import Any
 
 import numpy as np
 
+from gsdit.core.depth import valid_depth
+
 __all__ = [
     "CONDITIONS",
     "MAIN_METHODS",
@@ -118,7 +120,7 @@ def shift_depth(
     if condition == "clean":
         return depth
     d = np.asarray(depth, dtype=np.float32)
-    valid = np.isfinite(d) & (d > 0)
+    valid = valid_depth(d)
     d = np.where(valid, d, 0.0).astype(np.float32)
     rng = np.random.default_rng((int(seed), CONDITIONS.index(condition), zlib.crc32(d.tobytes())))
     if condition == "noisy":
@@ -738,13 +740,13 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(_worker(json.loads(args.worker))))
         return
 
-    from gsdit.errors import InputError
-    from gsdit.eval.constants import (
+    from gsdit.core.seeds import (
         BENCHMARK_SYNTH_FRAMES,
         BENCHMARK_SYNTH_SEEDS,
         BENCHMARK_SYNTH_SIZE,
         EVAL_NUM_QUERIES,
     )
+    from gsdit.errors import InputError
     from gsdit.eval.protocols import default_rgbd_path
     from gsdit.utils.progress import console, make_progress
 

@@ -19,6 +19,7 @@ import typer
 
 from gsdit.commands import eval_app, synth_app
 from gsdit.commands.track_cmd import TRACK_OPTIONS, track_command
+from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
 from gsdit.utils.overrides import parse_overrides
 from gsdit.utils.progress import console, err_console, make_progress
@@ -77,9 +78,9 @@ def subject_depth(depth: np.ndarray) -> float:  # depth [H, W]
     """The depth of the subject: the median valid depth of the central third of the frame."""
     H, W = depth.shape
     centre = depth[H // 3 : H - H // 3, W // 3 : W - W // 3]
-    valid = centre[np.isfinite(centre) & (centre > 0)]
+    valid = centre[valid_depth(centre)]
     if valid.size == 0:
-        valid = depth[np.isfinite(depth) & (depth > 0)]
+        valid = depth[valid_depth(depth)]
     if valid.size == 0:
         raise InputError("depth has no valid value to place the subject (dolly zoom)")
     return float(np.median(valid))
@@ -322,7 +323,7 @@ def _render_job(
             c2w = c2w[idx]
         if len(c2w) != clip.num_frames:
             raise InputError(f"--poses has {len(c2w)} poses, the clip has {clip.num_frames} frames")
-        clip.c2w = c2w
+        clip = clip.with_(c2w=c2w)
     edit = None
     if edit_mask is not None:
         edit = RigidEdit(
@@ -339,13 +340,15 @@ def _render_job(
         if depth is not None:
             from gsdit.depth import load_depth
 
-            clip.depth = load_depth(
-                depth,
-                clip,
-                scale=depth_scale,
-                pattern=depth_pattern,
-                median_depth=median_depth,
-                progress=True,
+            clip = clip.with_(
+                depth=load_depth(
+                    depth,
+                    clip,
+                    scale=depth_scale,
+                    pattern=depth_pattern,
+                    median_depth=median_depth,
+                    progress=True,
+                )
             )
         if field_from is FieldFrom.depth and clip.depth is None:
             raise InputError("no depth: pass --depth (a file, a PNG folder or a depth model)")

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from gsdit.dit.pairs import DIT_PAIRS_BASE_SEED, build_synth_pairs
+from gsdit.core.seeds import DIT_PAIRS_BASE_SEED
+from gsdit.dit.pairs import build_synth_pairs
 from gsdit.errors import InputError
 from gsdit.io.video import read_video
 

@@ -11,8 +11,8 @@ import typer
 from typer.testing import CliRunner
 
 from gsdit.commands import synth_app
+from gsdit.core.seeds import EVAL_SEEDS, TRAIN_BASE_SEED, check_train_seeds
 from gsdit.errors import InputError
-from gsdit.eval.constants import EVAL_SEEDS, TRAIN_BASE_SEED, check_train_seeds
 from gsdit.synth.dataset import (
     OFFSET_SCALE,
     list_sequences,

@@ -56,7 +56,7 @@ def tracking(
     ),
 ) -> None:
     """Track a benchmark with METHOD and report 2D TAP-Vid and 3D TAPVid-3D metrics."""
-    from gsdit.eval.constants import EVAL_NUM_QUERIES
+    from gsdit.core.seeds import EVAL_NUM_QUERIES
     from gsdit.eval.protocols import eval_tracking, tracking_table
     from gsdit.eval.tapvid3d import SCALINGS
 

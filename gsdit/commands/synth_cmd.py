@@ -40,7 +40,7 @@ def dataset(
     shard_size: int = typer.Option(100, "--shard-size", help="Sequences per shard folder."),
 ) -> None:
     """Write (or resume) a training set of RGB-D sequences with exact dense tracks and visibility."""
-    from gsdit.eval.constants import TRAIN_BASE_SEED
+    from gsdit.core.seeds import TRAIN_BASE_SEED
     from gsdit.synth.dataset import write_dataset
 
     h, w = parse_square_size(size)

@@ -199,8 +199,10 @@ def track_command(
         from gsdit.depth import load_depth
 
         extra = {} if device is None else {"device": device}
-        clip.depth = load_depth(
-            depth, clip, scale=depth_scale, pattern=depth_pattern, median_depth=median_depth, **extra
+        clip = clip.with_(
+            depth=load_depth(
+                depth, clip, scale=depth_scale, pattern=depth_pattern, median_depth=median_depth, **extra
+            )
         )
     if clip.depth is not None and np.shape(clip.depth) != (T, H, W):
         raise InputError(f"--depth {depth} is {np.shape(clip.depth)}, the clip is {(T, H, W)}")

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
 
 __all__ = [
@@ -142,7 +143,7 @@ def align_scale(
     r = np.asarray(reference, dtype=np.float64)
     if z.shape != r.shape:
         raise InputError(f"reference depth has shape {r.shape}, the depth is {z.shape}")
-    valid = np.isfinite(z) & (z > 0) & np.isfinite(r) & (r > 0)
+    valid = valid_depth(z) & valid_depth(r)
     if mask is not None:
         valid &= np.asarray(mask, dtype=bool)
     if valid.sum() < 1:

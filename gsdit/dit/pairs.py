@@ -26,14 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gsdit.core.seeds import DIT_PAIRS_BASE_SEED, check_train_seeds
 from gsdit.errors import InputError
 
-__all__ = ["DIT_PAIRS_BASE_SEED", "build_synth_pairs", "build_clip_pairs", "render_pair_guidance"]
+__all__ = ["build_synth_pairs", "build_clip_pairs", "render_pair_guidance"]
 
 log = logging.getLogger(__name__)
-
-DIT_PAIRS_BASE_SEED = 2_000_000
-"""Scene seed of synthetic GS-DiT pair 0 (inside the training range, apart from D3D-PT's sequences)."""
 
 
 def render_pair_guidance(field, num_frames: int, backend: str = "auto") -> np.ndarray:  # [T, H, W, 3] uint8
@@ -75,7 +73,6 @@ def build_synth_pairs(
     on_pair: Callable[[int], None] | None = None,
 ) -> Path:
     """Write ``num`` synthetic pairs (resumable: finished pairs are kept)."""
-    from gsdit.eval.constants import check_train_seeds
     from gsdit.field import from_depth, from_tracks
     from gsdit.synth import make_scene, render_scene
     from gsdit.synth.groundtruth import dense_tracks
@@ -140,7 +137,7 @@ def build_clip_pairs(
             clip = load_clip(video, max_frames=frames, size=size)
             if clip.num_frames != frames:
                 raise InputError(f"{video}: has {clip.num_frames} frames, GS-DiT pairs need {frames}")
-            clip.depth = load_depth(depth, clip, progress=False)
+            clip = clip.with_(depth=load_depth(depth, clip, progress=False))
             field = from_depth(clip.frames, clip.depth, clip.K)
             caption = (src / "caption.txt").read_text().strip() if (src / "caption.txt").exists() else ""
             _write_pair(

@@ -2,11 +2,11 @@
 
 Tracking (:func:`eval_tracking`), per data source:
 
-- ``synth``: the held-out synthetic set (:data:`~gsdit.eval.constants.BENCHMARK_SYNTH_SEEDS`, scenes of
+- ``synth``: the held-out synthetic set (:data:`~gsdit.core.seeds.BENCHMARK_SYNTH_SEEDS`, scenes of
   :func:`gsdit.synth.dataset.sequence_scene`, 24 frames at 256²) with exact dense ground truth
   (:func:`gsdit.synth.groundtruth.dense_tracks`) from query frame 0.
 - ``rgbd``: the posed RGB-D recording, cut into consecutive clips of
-  :data:`~gsdit.eval.constants.RGBD_CLIP_FRAMES` frames, ground truth from depth and poses
+  :data:`~gsdit.core.seeds.RGBD_CLIP_FRAMES` frames, ground truth from depth and poses
   (:func:`gsdit.eval.rgbd_gt.rgbd_tracks`) from each clip's first frame.
 - ``tapvid PATH``: a TAP-Vid pickle, read as the official evaluation reads it (256×256, "first" queries);
   2D metrics only. The baselines get no depth (a constant 1 m).
@@ -56,8 +56,7 @@ from typing import Any
 import numpy as np
 
 from gsdit.camera.intrinsics import unproject
-from gsdit.errors import InputError
-from gsdit.eval.constants import (
+from gsdit.core.seeds import (
     BENCHMARK_SYNTH_FRAMES,
     BENCHMARK_SYNTH_SEEDS,
     BENCHMARK_SYNTH_SIZE,
@@ -67,6 +66,7 @@ from gsdit.eval.constants import (
     EVAL_SEEDS,
     RGBD_CLIP_FRAMES,
 )
+from gsdit.errors import InputError
 from gsdit.eval.tapvid import THRESHOLDS, compute_tapvid_metrics, continuous_to_raster
 from gsdit.eval.tapvid3d import compute_tapvid3d_metrics
 

@@ -28,8 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gsdit.core.depth import valid_depth
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
-from gsdit.tracking.tracks import Tracks
 
 __all__ = ["RGBD_TOL_ABS", "RGBD_TOL_REL", "RGBDGroundTruth", "rgbd_tracks"]
 
@@ -67,7 +68,7 @@ def rgbd_tracks(
     if not 0 <= q < T:
         raise InputError(f"query_frame {query_frame} outside 0..{T - 1}")
     d_q = depth[q].astype(np.float64)
-    valid_q = np.isfinite(d_q) & (d_q > 0)
+    valid_q = valid_depth(d_q)
     ys, xs = np.meshgrid(np.arange(H) + 0.5, np.arange(W) + 0.5, indexing="ij")
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     z = np.where(valid_q, d_q, np.nan)
@@ -88,7 +89,7 @@ def rgbd_tracks(
         j = np.clip(np.floor(np.nan_to_num(u)).astype(np.int64), 0, W - 1)
         i = np.clip(np.floor(np.nan_to_num(v)).astype(np.int64), 0, H - 1)
         d_t = depth[t][i, j].astype(np.float64)
-        has = np.isfinite(d_t) & (d_t > 0)
+        has = valid_depth(d_t)
         agree = np.abs(d_t - x[:, 2]) <= tol_abs + tol_rel * x[:, 2]
         xy[t] = np.stack([u, v], axis=-1).reshape(H, W, 2)
         zt[t] = x[:, 2].reshape(H, W)

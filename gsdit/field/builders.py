@@ -14,9 +14,10 @@ from __future__ import annotations
 import numpy as np
 
 from gsdit.camera.intrinsics import pixel_grid, unproject
+from gsdit.core.depth import valid_depth
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
-from gsdit.tracking.tracks import Tracks
 
 __all__ = ["from_depth", "from_tracks", "from_reference_frame", "DEFAULT_SCALE_PX"]
 
@@ -24,7 +25,7 @@ DEFAULT_SCALE_PX = 0.6
 
 
 def _valid(depth: np.ndarray) -> np.ndarray:
-    return np.isfinite(depth) & (depth > 0)
+    return valid_depth(depth)
 
 
 def _check_frames(frames: np.ndarray, depth: np.ndarray) -> None:

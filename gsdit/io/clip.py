@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -11,12 +11,15 @@ from gsdit.errors import InputError
 __all__ = ["Clip"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Clip:
     """A video with its camera (and, where known, depth, poses and object masks).
 
     Shapes: T frames, H×W pixels. Conventions as in DESIGN.md: OpenCV camera axes, continuous pixel
     coordinates (pixel centres at +0.5), metric z-depth with 0/non-finite meaning "no measurement".
+
+    Frozen: a stage that adds depth or poses makes a new clip with :meth:`with_` (``dataclasses.replace``),
+    which runs the checks again, so every Clip in flight is a checked one.
     """
 
     frames: np.ndarray  # [T, H, W, 3] uint8
@@ -34,20 +37,24 @@ class Clip:
             raise InputError(f"frames must be uint8 [T,H,W,3], got {f.dtype} {tuple(f.shape)}")
         if f.shape[0] == 0:
             raise InputError("clip has no frames")
-        self.K = np.asarray(self.K, dtype=np.float64)
+        object.__setattr__(self, "K", np.asarray(self.K, dtype=np.float64))
         if self.K.shape != (3, 3) or not np.all(np.isfinite(self.K)):
             raise InputError(f"K must be a finite 3x3 matrix, got shape {self.K.shape}")
         T, H, W = f.shape[:3]
         if self.c2w is not None:
-            self.c2w = np.asarray(self.c2w, dtype=np.float64)
+            object.__setattr__(self, "c2w", np.asarray(self.c2w, dtype=np.float64))
             if self.c2w.shape != (T, 4, 4):
                 raise InputError(f"c2w must be [{T},4,4] for {T} frames, got {self.c2w.shape}")
         if self.depth is not None:
-            self.depth = np.asarray(self.depth, dtype=np.float32)
+            object.__setattr__(self, "depth", np.asarray(self.depth, dtype=np.float32))
             if self.depth.shape != (T, H, W):
                 raise InputError(f"depth must be [{T},{H},{W}] to match the frames, got {self.depth.shape}")
         if self.masks is not None and self.masks.shape != (T, H, W):
             raise InputError(f"masks must be [{T},{H},{W}] to match the frames, got {self.masks.shape}")
+
+    def with_(self, **changes) -> Clip:
+        """A checked copy with some fields replaced (``clip.with_(depth=d)``)."""
+        return replace(self, **changes)
 
     @property
     def num_frames(self) -> int:

@@ -5,7 +5,7 @@ writes the same kind of data from our procedural scenes: RGB, metric depth, intr
 object ids, and the exact dense tracks (2D position, camera depth, visibility) of every pixel of one
 random query frame (:func:`gsdit.synth.groundtruth.dense_tracks`).
 
-Seeds (:mod:`gsdit.eval.constants`): sequence i uses scene seed ``base_seed + i``; training sets start at
+Seeds (:mod:`gsdit.core.seeds`): sequence i uses scene seed ``base_seed + i``; training sets start at
 ``TRAIN_BASE_SEED`` = 1,000,000 and may never reach the held-out seeds 0..999. Everything about a sequence
 — the scene (:func:`sequence_scene`: object count and field of view drawn from the seed, then
 :func:`gsdit.synth.make_scene`) and its query frame — follows from its seed, so the same command rebuilds
@@ -69,12 +69,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gsdit.core.seeds import TRAIN_BASE_SEED, check_train_seeds
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
-from gsdit.eval.constants import TRAIN_BASE_SEED, check_train_seeds
 from gsdit.io.atomic import atomic_path
 from gsdit.synth.groundtruth import dense_tracks, pixel_centres
 from gsdit.synth.scene import Scene, make_scene
-from gsdit.tracking.tracks import Tracks
 
 __all__ = [
     "DATASET_FORMAT",

@@ -34,10 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from gsdit.camera.intrinsics import pixel_grid
+from gsdit.core.pixels import continuous_to_raster
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.synth.raycast import raycast_pixels
 from gsdit.synth.scene import Scene
-from gsdit.tracking.tracks import Tracks
 
 __all__ = [
     "DEPTH_TOL_ABS",
@@ -218,8 +219,6 @@ def tapvid_arrays(
     pixel centres at integers), ``occluded`` [N, T] bool, and ``tracks_xyz`` [N, T, 3] camera-t points
     (metres; needs ``tracks.K``). Add a leading batch axis for :func:`compute_tapvid_metrics`.
     """
-    from gsdit.eval.tapvid import continuous_to_raster
-
     T, H, W = tracks.shape
     qp = np.asarray(query_pixels, dtype=np.int64).reshape(-1, 2)
     if qp.size and (qp[:, 0].min() < 0 or qp[:, 0].max() >= H or qp[:, 1].min() < 0 or qp[:, 1].max() >= W):

@@ -5,6 +5,8 @@
 The PyTorch training dataset lives in :mod:`gsdit.tracking.dataset` (imported on demand: it needs torch).
 """
 
+from gsdit.core.tracks import Tracks
+from gsdit.io.tracks import load_tracks, save_tracks
 from gsdit.tracking.api import (
     MethodUnavailable,
     SparseTracks,
@@ -15,7 +17,6 @@ from gsdit.tracking.api import (
     track,
     track_queries,
 )
-from gsdit.tracking.tracks import Tracks, load_tracks, save_tracks
 
 __all__ = [
     "Tracks",

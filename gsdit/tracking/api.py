@@ -20,9 +20,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.tracking.baselines import DISTracker, InitTracker, sample_bilinear
-from gsdit.tracking.tracks import Tracks
 
 __all__ = [
     "DenseTracker",

@@ -31,8 +31,9 @@ import cv2
 import numpy as np
 
 from gsdit.camera.intrinsics import pixel_grid
+from gsdit.core.depth import valid_depth
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
-from gsdit.tracking.tracks import Tracks
 
 __all__ = [
     "DIS_PRESET",
@@ -105,7 +106,7 @@ def _check_inputs(frames: np.ndarray, depth: np.ndarray | None, K: np.ndarray) -
 
 
 def _valid_depth(d: np.ndarray) -> np.ndarray:
-    return np.isfinite(d) & (d > 0)
+    return valid_depth(d)
 
 
 class InitTracker:

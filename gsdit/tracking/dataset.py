@@ -36,6 +36,7 @@ import numpy as np
 import torch
 from scipy.ndimage import gaussian_filter
 
+from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
 from gsdit.synth.dataset import list_sequences, load_sequence
 
@@ -114,7 +115,7 @@ def corrupt_depth(
 ) -> tuple[np.ndarray, float]:  # corrupted depth, global scale s
     """Scale, per-frame jitter, multiplicative noise, edge blur and holes (see :class:`DepthCorruption`)."""
     d = depth.astype(np.float32).copy()
-    valid = np.isfinite(d) & (d > 0)
+    valid = valid_depth(d)
     T = d.shape[0]
     s = 1.0
     if rng.random() < cfg.scale_prob:

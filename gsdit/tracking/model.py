@@ -39,6 +39,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from gsdit.core.depth import valid_depth
 from gsdit.tracking.corr import CorrPyramid
 from gsdit.tracking.depth_branch import DepthBranch, LogDepthPyramid
 from gsdit.tracking.encoder import Encoder
@@ -88,7 +89,7 @@ class D3DPTConfig:
 
 def _log_depth(depth: torch.Tensor, scale: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """ℓ = log(D / s) [B, 1, H, W] (0 where D has no measurement) and its validity."""
-    valid = torch.isfinite(depth) & (depth > 0)
+    valid = valid_depth(depth)
     d = torch.where(valid, depth, torch.ones_like(depth))
     ell = torch.log(d / scale.view(-1, 1, 1)).clamp(-4.0, 4.0)
     return torch.where(valid, ell, torch.zeros_like(ell))[:, None], valid[:, None]
@@ -114,7 +115,7 @@ def read_nearest(
 def depth_scale(depth: torch.Tensor) -> torch.Tensor:  # [B, H, W] → [B] median of valid depth (1 if none)
     out = []
     for d in depth:
-        v = d[torch.isfinite(d) & (d > 0)]
+        v = d[valid_depth(d)]
         out.append(v.median() if v.numel() else torch.ones((), dtype=d.dtype, device=d.device))
     return torch.stack(out)
 

@@ -29,11 +29,11 @@ import torch
 import torch.nn.functional as F
 
 from gsdit.camera.intrinsics import pixel_grid
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.tracking.baselines import _check_inputs
 from gsdit.tracking.init import SparseGridTracks, lk_grid_tracks, nearest_dense
 from gsdit.tracking.model import D3DPT, FACTOR
-from gsdit.tracking.tracks import Tracks
 
 __all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME", "INIT_SOURCES"]
 

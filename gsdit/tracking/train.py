@@ -49,6 +49,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
 from gsdit.tracking.model import D3DPT, D3DPTConfig
 from gsdit.utils.overrides import parse_overrides
@@ -205,7 +206,7 @@ def sequence_loss(
     n = len(outs)
     vis = gt_vis.to(gt_xy.dtype)
     wpos = vis + cfg.occluded_weight * (1 - vis)
-    dvalid = torch.isfinite(gt_depth) & (gt_depth > 0)
+    dvalid = valid_depth(gt_depth)
     # Visibility is learnt for points inside the frame: the predictor marks the others occluded by rule.
     H, W = gt_xy.shape[-3:-1]
     x, y = gt_xy[..., 0], gt_xy[..., 1]

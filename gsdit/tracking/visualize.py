@@ -29,8 +29,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
-from gsdit.tracking.tracks import Tracks
 
 __all__ = ["draw_tracks", "query_colors", "query_grid", "write_track_video"]
 

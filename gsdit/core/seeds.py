@@ -9,6 +9,8 @@ Every synthetic sequence is :func:`gsdit.synth.dataset.sequence_scene` of one in
 - **Training seeds** start at :data:`TRAIN_BASE_SEED` = 1,000,000: sequence i of a training set written by
   ``gsdit synth dataset`` uses scene seed ``base_seed + i`` (default ``base_seed`` = TRAIN_BASE_SEED), and
   the generator refuses a ``base_seed`` that would reach into the evaluation range.
+- **GS-DiT synthetic pairs** (``gsdit dit pairs --synth``) start at :data:`DIT_PAIRS_BASE_SEED` = 2,000,000,
+  inside the training range and apart from D3D-PT's sequences.
 - Evaluation queries of dense ground truth are a fixed random subset of :data:`EVAL_NUM_QUERIES` query-frame
   pixels per video, drawn with ``numpy.random.default_rng((EVAL_QUERY_SEED, video_seed))``.
 """
@@ -20,6 +22,7 @@ from gsdit.errors import InputError
 __all__ = [
     "EVAL_SEEDS",
     "TRAIN_BASE_SEED",
+    "DIT_PAIRS_BASE_SEED",
     "BENCHMARK_SYNTH_NUM",
     "BENCHMARK_SYNTH_SEEDS",
     "BENCHMARK_SYNTH_FRAMES",
@@ -36,6 +39,9 @@ EVAL_SEEDS = range(0, 1000)
 
 TRAIN_BASE_SEED = 1_000_000
 """Scene seed of training sequence 0; sequence i uses TRAIN_BASE_SEED + i."""
+
+DIT_PAIRS_BASE_SEED = 2_000_000
+"""Scene seed of synthetic GS-DiT pair 0 (inside the training range, apart from D3D-PT's sequences)."""
 
 BENCHMARK_SYNTH_NUM = 8
 BENCHMARK_SYNTH_SEEDS = tuple(EVAL_SEEDS[:BENCHMARK_SYNTH_NUM])
