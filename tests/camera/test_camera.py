@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from paths import DATA
 from scipy.spatial.transform import Rotation
 
 from gsdit.camera import (
@@ -39,7 +40,6 @@ from gsdit.camera import (
 from gsdit.camera.preview import estimate_pivot
 from gsdit.errors import InputError
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 PIVOT = np.array([0.0, 0.0, 2.0])
 S = 1.0 / math.sqrt(2.0)
 # Unit image-plane directions, written out by hand (left = −x, up = −y).

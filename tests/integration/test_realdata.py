@@ -1,16 +1,15 @@
 """Real-data check: lift frame 0 of the 7-Scenes RGB-D recording and render it into real later cameras."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from paths import DATA as SHARED_DATA
 
 from gsdit.camera import Trajectory
 from gsdit.eval.image import psnr
 from gsdit.field import from_reference_frame, render_field
 from gsdit.io.rgbd import load_rgbd_folder
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "rgbd-7scenes"
+DATA = SHARED_DATA / "rgbd-7scenes"
 
 
 @pytest.mark.skipif(not DATA.exists(), reason="../shared/data/rgbd-7scenes not present")

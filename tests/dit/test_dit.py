@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from paths import REPO
 
 from gsdit.dit.checkpoint import load_gsdit_transformer, read_meta
 from gsdit.dit.config import PRESETS, TrainConfig, apply_overrides, field_help, load_config, preset
@@ -28,7 +29,6 @@ from gsdit.dit.tiny import TinySpec, save_tiny_base, tiny_components
 from gsdit.dit.widen import GuidancePatchConv2d, GuidancePatchLinear, widen_patch_embed
 from gsdit.errors import InputError
 
-REPO = Path(__file__).resolve().parents[1]
 C = TinySpec().latent_channels
 
 VARIANTS = {

@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from paths import DATA
 
 from gsdit.depth import (
     DepthModel,
@@ -19,8 +20,6 @@ from gsdit.depth import (
 )
 from gsdit.errors import InputError
 from gsdit.io import load_clip, preprocess_geometry, write_frames
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 def make_folder_clip(folder: Path, T: int, H: int, W: int, **kw):

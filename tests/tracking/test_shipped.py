@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from paths import REPO
 
 from gsdit.eval.protocols import evaluate_video, synth_videos
 from gsdit.tracking.predictor import default_weights
@@ -96,10 +97,9 @@ def test_wheel_ships_the_default_weights(tmp_path):
     import subprocess
     import sys
     import zipfile
-    from pathlib import Path
 
     pytest.importorskip("setuptools")
-    root = Path(__file__).resolve().parents[1]
+    root = REPO
     # Build from a copy: an in-tree build would leave build/ in the checkout.
     src = tmp_path / "src"
     skip = shutil.ignore_patterns(".*", "build", "dist", "outputs", "runs", "*.egg-info", "__pycache__")
@@ -126,9 +126,8 @@ def test_wheel_ships_the_default_weights(tmp_path):
     ],
 )
 def test_every_shipped_pair_loads_as_its_model_card_says(name, variant, depth_init):
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1] / "weights"
+    root = REPO / "weights"
     model = load_weights(root / name)
     assert model.cfg.variant == variant and model.cfg.depth_init == depth_init
     doc = json.loads((root / f"{name}.json").read_text())

@@ -11,14 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from paths import REPO
 
 from gsdit.dit.checkpoint import load_gsdit_transformer, read_meta
 from gsdit.dit.generate import generate_from_guidance
 from gsdit.dit.pipeline import GSDiTPipeline
 from gsdit.dit.train import train_dit
 from gsdit.errors import InputError
-
-REPO = Path(__file__).resolve().parents[1]
 
 # 6 clips, batch 1, 2 micro-steps per optimiser step: 3 steps per epoch, so stopping at step 2 stops mid-epoch
 # and resuming to step 5 crosses an epoch boundary.

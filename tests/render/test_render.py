@@ -7,17 +7,15 @@ import math
 import sys
 import time
 import types
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from paths import DATA
 
 from gsdit.errors import InputError
 from gsdit.render import RenderOutput, gsplat_available, rasterize
 from gsdit.render.reference import rasterize_reference
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -1,15 +1,13 @@
 """End to end: `gsdit demo`, `gsdit render` (files, edits, global mode) and clean failures."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 from cli_run import run
+from paths import DATA
 
 from gsdit.io.video import read_video, write_video
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 def psnr(a, b):

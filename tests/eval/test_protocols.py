@@ -6,11 +6,11 @@ from __future__ import annotations
 import io
 import json
 import pickle
-from pathlib import Path
 
 import numpy as np
 import pytest
 import typer
+from paths import DATA
 from PIL import Image
 from rich.console import Console
 from typer.testing import CliRunner
@@ -33,7 +33,6 @@ from gsdit.synth.dataset import sequence_scene
 from gsdit.synth.groundtruth import dense_tracks
 from gsdit.tracking import api
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 FRAMES, SIZE = 6, 48
 OFFICIAL = {
     "average_jaccard",

@@ -4,10 +4,10 @@ cross-check between the two on a static scene."""
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from paths import DATA
 
 from gsdit.errors import InputError
 from gsdit.eval import compute_tapvid3d_metrics, compute_tapvid_metrics
@@ -17,7 +17,6 @@ from gsdit.synth.groundtruth import dense_tracks, pixel_centres, tapvid_arrays, 
 from gsdit.tracking import load_tracks, save_tracks
 
 T, H, W = 8, 48, 64
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from paths import DATA
 
 from gsdit.errors import InputError
 from gsdit.io import (
@@ -19,8 +20,6 @@ from gsdit.io import (
     write_video,
 )
 from gsdit.io.frames import natural_key, select_indices
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 def smooth_frames(T: int, H: int, W: int) -> np.ndarray:
