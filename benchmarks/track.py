@@ -66,6 +66,7 @@ from typing import Any
 import numpy as np
 
 from gsdit.core.depth import valid_depth
+from gsdit.utils.jsonable import jsonable
 
 __all__ = [
     "CONDITIONS",
@@ -337,7 +338,7 @@ def _save_run(report: dict[str, Any], out: Path) -> str:
     name = f"tracking-{report['data']}-{report['method'].replace('@', '-')}.json"
     (out / "track-runs").mkdir(parents=True, exist_ok=True)
     with atomic_path(out / "track-runs" / name) as tmp:
-        Path(tmp).write_text(json.dumps(_jsonable(report), indent=1) + "\n")
+        Path(tmp).write_text(json.dumps(jsonable(report), indent=1) + "\n")
     return f"track-runs/{name}"
 
 
@@ -683,24 +684,11 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     save_figure(fig, path, dpi=110)
 
 
-def _jsonable(x: Any) -> Any:
-    """Plain JSON values; non-finite floats become null (JSON has no NaN)."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
 def _write_outputs(doc: dict[str, Any], out: Path) -> None:
     from gsdit.io.atomic import atomic_path
 
     with atomic_path(out / "track.json") as tmp:
-        Path(tmp).write_text(json.dumps(_jsonable(doc), indent=1) + "\n")
+        Path(tmp).write_text(json.dumps(jsonable(doc), indent=1) + "\n")
     with atomic_path(out / "track.md") as tmp:
         Path(tmp).write_text(markdown(doc))
     plot(doc, out / "track.png")

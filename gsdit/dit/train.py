@@ -50,6 +50,7 @@ import torch
 
 from gsdit.dit.config import TrainConfig, dump_config, load_config
 from gsdit.errors import InputError
+from gsdit.utils.curves import plot_curves
 from gsdit.utils.overrides import parse_overrides
 
 __all__ = ["train_dit", "resolve_run", "plot_loss_curve", "main"]
@@ -187,31 +188,7 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 def plot_loss_curve(csv_path: str | Path, png_path: str | Path, title: str = "GS-DiT training loss") -> Path:
     """Loss per optimiser step (thin) and its running mean over ~5% of the run, log scale, as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from gsdit.io.atomic import save_figure
-
-    rows = _read_csv(Path(csv_path))
-    if not rows:
-        raise InputError(f"{csv_path}: no rows to plot")
-    step = np.array([int(r["step"]) for r in rows])
-    loss = np.array([float(r["loss"]) for r in rows])
-    k = max(1, len(loss) // 20)
-    smooth = np.convolve(loss, np.ones(k) / k, mode="valid")
-    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
-    ax.plot(step, loss, lw=0.6, alpha=0.5, label="loss")
-    ax.plot(step[k - 1 :], smooth, lw=1.8, label=f"running mean ({k} steps)")
-    ax.set_yscale("log")
-    ax.set_xlabel("optimiser step")
-    ax.set_ylabel("diffusion loss")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    return save_figure(fig, png_path)
+    return plot_curves(csv_path, png_path, [("loss", "diffusion loss", True)], title, xlabel="optimiser step")
 
 
 def _make_optimizer(cfg: TrainConfig, params):

@@ -69,6 +69,7 @@ from gsdit.core.seeds import (
 from gsdit.errors import InputError
 from gsdit.eval.tapvid import THRESHOLDS, compute_tapvid_metrics, continuous_to_raster
 from gsdit.eval.tapvid3d import compute_tapvid3d_metrics
+from gsdit.utils.jsonable import jsonable
 
 __all__ = [
     "TRACKING_DATA",
@@ -767,21 +768,6 @@ def _novel_view_rgbd(path, stride, max_frames, backend, progress) -> dict[str, A
 # ---------------------------------------------------------------------------------------------------------
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None  # JSON has no NaN/inf
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
 def write_report(report: dict[str, Any], json_path: str | Path, plot_path: str | Path | None = None) -> Path:
     """Write the report as JSON (non-finite numbers as null) and its plot (default: the JSON's .png)."""
     from gsdit.io.atomic import atomic_path
@@ -790,7 +776,7 @@ def write_report(report: dict[str, Any], json_path: str | Path, plot_path: str |
     png = Path(plot_path) if plot_path is not None else json_path.with_suffix(".png")
     report = dict(report, plot=png.name if png.parent == json_path.parent else str(png))
     with atomic_path(json_path) as tmp:
-        tmp.write_text(json.dumps(_jsonable(report), indent=1) + "\n")
+        tmp.write_text(json.dumps(jsonable(report), indent=1) + "\n")
     if report["format"] == "gsdit-eval-tracking":
         plot_tracking([report], png)
     else:

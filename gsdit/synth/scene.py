@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from gsdit.errors import InputError
+from gsdit.utils.jsonable import jsonable
 
 __all__ = [
     "SceneObject",
@@ -282,13 +283,13 @@ class Scene:
         return {
             "format": SCENE_FORMAT,
             "version": 1,
-            "objects": [_jsonable(asdict(o)) for o in self.objects],
+            "objects": [jsonable(asdict(o)) for o in self.objects],
             "K": self.K.tolist(),
             "width": self.width,
             "height": self.height,
             "num_frames": self.num_frames,
             "fps": self.fps,
-            "camera": _jsonable(asdict(self.camera)),
+            "camera": jsonable(asdict(self.camera)),
             "light_dir": list(self.light_dir),
             "ambient": self.ambient,
             "seed": self.seed,
@@ -317,18 +318,6 @@ class Scene:
             )
         except (KeyError, TypeError) as e:
             raise InputError(f"bad {SCENE_FORMAT} description: {e}") from None
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
 
 
 # ---------------------------------------------------------------------------------------------------------

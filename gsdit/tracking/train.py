@@ -52,6 +52,7 @@ import torch.nn.functional as F
 from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
 from gsdit.tracking.model import D3DPT, D3DPTConfig
+from gsdit.utils.curves import plot_curves
 from gsdit.utils.overrides import parse_overrides
 
 __all__ = [
@@ -308,38 +309,17 @@ def _batches(ds: PairDataset, cfg: TrainConfig, start_step: int, process: int, w
 
 
 def plot_loss_curve(csv_path: str | Path, png_path: str | Path, title: str = "D3D-PT training") -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from gsdit.io.atomic import save_figure
-
-    with open(csv_path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise InputError(f"{csv_path}: no rows to plot")
-    step = np.array([int(r["step"]) for r in rows])
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), dpi=110)
-    for ax, key, label in zip(
-        axes,
-        ("loss", "epe_vis", "vis_acc"),
-        ("sequence loss", "EPE of visible points (px)", "visibility accuracy"),
-        strict=True,
-    ):
-        y = np.array([float(r[key]) for r in rows])
-        k = max(1, len(y) // 20)
-        ax.plot(step, y, lw=0.6, alpha=0.4)
-        if len(y) >= k:
-            ax.plot(step[k - 1 :], np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.8)
-        if key != "vis_acc":
-            ax.set_yscale("log")
-        ax.set_xlabel("step")
-        ax.set_title(label)
-        ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return save_figure(fig, png_path)
+    """Sequence loss, EPE of visible points and visibility accuracy per step, as a PNG."""
+    return plot_curves(
+        csv_path,
+        png_path,
+        [
+            ("loss", "sequence loss", True),
+            ("epe_vis", "EPE of visible points (px)", True),
+            ("vis_acc", "visibility accuracy", False),
+        ],
+        title,
+    )
 
 
 def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:

@@ -35,7 +35,12 @@ def snapshot(root: str | os.PathLike) -> dict[str, tuple]:
             if p.is_file() and not p.is_symlink() and st.st_size < 1_000_000:
                 digest = hashlib.sha256(p.read_bytes()).hexdigest()
             kind = "dir" if p.is_dir() else "link" if p.is_symlink() else "file"
-            out[str(p.relative_to(root))] = (kind, st.st_size if kind == "file" else 0, st.st_mtime_ns, digest)
+            out[str(p.relative_to(root))] = (
+                kind,
+                st.st_size if kind == "file" else 0,
+                st.st_mtime_ns,
+                digest,
+            )
     return out
 
 
