@@ -15,7 +15,7 @@ from PIL import Image
 from rich.console import Console
 from typer.testing import CliRunner
 
-from gsdit.commands import eval_app
+from gsdit.cli.eval import eval_app
 from gsdit.errors import InputError
 from gsdit.eval.protocols import (
     eval_novel_view,

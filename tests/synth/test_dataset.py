@@ -10,7 +10,7 @@ import torch
 import typer
 from typer.testing import CliRunner
 
-from gsdit.commands import synth_app
+from gsdit.cli.synth import synth_app
 from gsdit.core.seeds import EVAL_SEEDS, TRAIN_BASE_SEED, check_train_seeds
 from gsdit.errors import InputError
 from gsdit.synth.dataset import (

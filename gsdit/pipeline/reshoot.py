@@ -16,24 +16,24 @@ from __future__ import annotations
 import json
 import logging
 import re
-import shutil
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from gsdit.camera import Trajectory, preview_trajectory, save_trajectory, validate_trajectory
 from gsdit.errors import InputError
 from gsdit.field import PseudoGaussianField, render_field
-from gsdit.io.atomic import atomic_dir
 from gsdit.io.clip import Clip
 from gsdit.io.contact_sheet import save_contact_sheet
+from gsdit.io.video import write_video
+from gsdit.pipeline.outputs import MANIFEST, check_output_dir, list_files, output_dir
 
-__all__ = ["CameraResult", "ReshootResult", "reshoot", "camera_folder_name", "MANIFEST"]
+__all__ = ["CameraResult", "ReshootResult", "reshoot", "camera_folder_name", "check_trajectories"]
 
 log = logging.getLogger(__name__)
-MANIFEST = "summary.json"
 
 
 @dataclass
@@ -60,41 +60,42 @@ def camera_folder_name(name: str, taken: set[str]) -> str:
     return folder
 
 
-def check_output_dir(out_dir: Path, overwrite: bool) -> None:
-    """Refuse to replace a folder that is not an earlier gsdit output unless ``overwrite``."""
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"--out {out_dir} exists and is not a folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / MANIFEST).exists() and not overwrite:
-        raise InputError(f"--out {out_dir} is a non-empty folder not written by gsdit (pass --overwrite)")
+def check_trajectories(clip: Clip, trajectories: Sequence[Trajectory]) -> None:
+    """Every camera fits the clip (frame count, K, a posed clip for global cameras)."""
+    for traj in trajectories:
+        validate_trajectory(traj, clip.num_frames)
+        if traj.mode == "global" and clip.c2w is None:
+            raise InputError(f"camera '{traj.name}' is a global trajectory: the clip needs poses (--poses)")
 
 
 def reshoot(
     clip: Clip,
     field: PseudoGaussianField,
-    trajectories: Sequence,  # [gsdit.camera.Trajectory]
+    trajectories: Sequence[Trajectory],
     out_dir: str | Path,
     backend: str = "auto",
     progress=None,  # a rich.progress.Progress, or None
     overwrite: bool = False,
     crf: int = 18,
     extra_rows: Sequence[tuple[str, np.ndarray]] = (),
+    extra_outputs: Callable[[Path], None] | None = None,
+    inputs: Sequence[Path] = (),
 ) -> ReshootResult:
-    """Render ``field`` along every trajectory and write the output folder described above."""
-    from gsdit.camera import preview_trajectory, save_trajectory, validate_trajectory
-    from gsdit.io.video import write_video
+    """Render ``field`` along every trajectory and write the output folder described above.
 
+    ``extra_outputs(tmp)`` may write more files into the folder before it is put in place (they are listed
+    in the manifest too); ``inputs`` are paths the output folder must not contain (see
+    :mod:`gsdit.pipeline.outputs` for what happens to an existing folder).
+    """
     out_dir = Path(out_dir)
-    check_output_dir(out_dir, overwrite)
+    check_output_dir(out_dir, overwrite, inputs)
     t_start = time.perf_counter()
     # 1. Validate every camera before any work, so bad input fails before minutes of rendering.
-    for traj in trajectories:
-        validate_trajectory(traj, clip.num_frames)
-        if traj.mode == "global" and clip.c2w is None:
-            raise InputError(f"camera '{traj.name}' is a global trajectory: the clip needs poses (--poses)")
+    check_trajectories(clip, trajectories)
     result = ReshootResult(out_dir=out_dir)
     rows: list[tuple[str, np.ndarray]] = [("input", clip.frames), *extra_rows]
     summary_cams = []
-    with atomic_dir(out_dir) as tmp:
+    with output_dir(out_dir, overwrite) as tmp:
         # 2. The source clip, for side-by-side viewing.
         write_video(tmp / "input.mp4", clip.frames, clip.fps, crf=crf)
         taken: set[str] = set()
@@ -137,6 +138,8 @@ def reshoot(
             src_c2w=clip.c2w if any_global else None,  # relative cameras: drawn in source coordinates
             title=f"{len(trajectories)} camera{'s' if len(trajectories) > 1 else ''} of {clip.name}",
         )
+        if extra_outputs is not None:
+            extra_outputs(tmp)
         result.seconds = time.perf_counter() - t_start
         manifest = {
             "tool": "gsdit",
@@ -152,7 +155,7 @@ def reshoot(
             "backend": backend,
             "cameras": summary_cams,
             "seconds": result.seconds,
+            "files": sorted([*list_files(tmp), MANIFEST]),
         }
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2))
-    shutil.rmtree(out_dir.with_name(f".{out_dir.name}.old"), ignore_errors=True)
     return result

@@ -1,0 +1,88 @@
+"""The ``gsdit`` command line: one typer app over :mod:`gsdit.pipeline`.
+
+Every command turns bad input into ``error: <one line>`` on stderr and exit code 2, and writes its
+outputs atomically (nothing half-written is left behind). SIGTERM and SIGHUP stop a command the way
+Ctrl-C does, so its temporary files are removed.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+
+import typer
+from rich.logging import RichHandler
+
+from gsdit.cli.dit import dit_app
+from gsdit.cli.eval import eval_app
+from gsdit.cli.render import demo_cmd, depth_cmd, generate_cmd, render_cmd
+from gsdit.cli.synth import synth_app
+from gsdit.cli.track import track_cmd
+from gsdit.cli.train import train_app
+from gsdit.cli.trajectory import trajectory_app
+from gsdit.errors import InputError
+from gsdit.utils.progress import err_console
+
+__all__ = ["app", "main"]
+
+log = logging.getLogger("gsdit")
+
+app = typer.Typer(
+    name="gsdit",
+    help="Re-shoot a monocular video with new cameras through pseudo 4D Gaussian fields (GS-DiT).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.command("demo")(demo_cmd)
+app.command("render")(render_cmd)
+app.command("generate")(generate_cmd)
+app.command("track")(track_cmd)
+app.command("depth")(depth_cmd)
+app.add_typer(trajectory_app, name="trajectory")
+app.add_typer(train_app, name="train")
+app.add_typer(dit_app, name="dit")
+app.add_typer(eval_app, name="eval")
+app.add_typer(synth_app, name="synth")
+
+
+def _setup_logging(verbose: bool) -> None:
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        format="%(message)s",
+        handlers=[RichHandler(console=err_console, show_path=False, show_time=False)],
+        force=True,
+    )
+    for noisy in ("numba", "matplotlib", "PIL", "urllib3", "httpx", "filelock"):
+        logging.getLogger(noisy).setLevel(logging.WARNING)
+
+
+@app.callback()
+def _root(verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging.")) -> None:
+    _setup_logging(verbose)
+
+
+def _interrupt(signum, _frame) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: runs the app, turning bad input into a one-line error and exit code 2."""
+    previous = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            previous[sig] = signal.signal(sig, _interrupt)
+        except ValueError:  # not the main thread (e.g. called from a worker): leave signals alone
+            pass
+    try:
+        app(args=argv, prog_name="gsdit")
+    except InputError as e:
+        err_console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -1,0 +1,97 @@
+"""``gsdit dit pairs`` and ``gsdit dit prepare``: GS-DiT training pairs and their latent caches."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from gsdit.errors import InputError
+from gsdit.pipeline.options import Backend, FieldFrom
+from gsdit.pipeline.sizes import parse_size
+from gsdit.utils.progress import console, make_progress
+
+__all__ = ["dit_app"]
+
+dit_app = typer.Typer(
+    help="GS-DiT data: training pairs, and VAE latents and T5 embeddings of them.", no_args_is_help=True
+)
+
+
+@dit_app.command("prepare")
+def dit_prepare_cmd(
+    pairs: Path = typer.Option(..., help="Folder of NAME/video.mp4, NAME/guidance.mp4, NAME/caption.txt."),
+    out: Path = typer.Option(..., help="Cache folder to write (latents and text embeddings)."),
+    model: str = typer.Option(
+        ..., help="CogVideoX base or GS-DiT directory / hub id whose VAE and T5 encode."
+    ),
+    frames: int = typer.Option(49, help="Frames per sample (8k+1)."),
+    height: int | None = typer.Option(None, help="Resize and crop to this height (default: keep)."),
+    width: int | None = typer.Option(None, help="Resize and crop to this width (default: keep)."),
+    guidance_source: str = typer.Option("render", help="render, inpaint-a (40% masks) or inpaint-b (grid)."),
+    device: str = typer.Option("cpu", help="cpu or cuda."),
+    overwrite: bool = typer.Option(False, help="Replace an existing cache."),
+) -> None:
+    """Encode training pairs once with the VAE and the text encoder, for `gsdit train dit`."""
+    from gsdit.dit.data import prepare_dataset  # torch, diffusers: only for this command
+
+    path = prepare_dataset(
+        pairs,
+        out,
+        model,
+        num_frames=frames,
+        height=height,
+        width=width,
+        guidance_source=guidance_source,
+        device=device,
+        overwrite=overwrite,
+    )
+    console.print(f"dit prepare: cache written to {path}")
+
+
+@dit_app.command("pairs")
+def dit_pairs_cmd(
+    out: Path = typer.Option(
+        ..., help="Folder of training pairs to write (NAME/video.mp4, guidance.mp4, caption.txt)."
+    ),
+    synth: int = typer.Option(0, help="Number of synthetic pairs (exact tracks; training seeds only)."),
+    clips: Path | None = typer.Option(
+        None, help="Folder of NAME/video.mp4 + NAME/depth.npz [+ caption.txt]."
+    ),
+    field_from: FieldFrom = typer.Option(
+        FieldFrom.tracks, help="Synthetic pairs: exact tracks or depth lifting."
+    ),
+    frames: int = typer.Option(49, help="Frames per pair (8k+1)."),
+    size: str = typer.Option("320x512", help="HEIGHTxWIDTH."),
+    backend: Backend = typer.Option(Backend.auto, help="Rasterizer backend."),
+) -> None:
+    """Render pseudo 4D Gaussian fields of training clips with their own cameras: GS-DiT's training pairs."""
+    from gsdit.dit.pairs import build_clip_pairs, build_synth_pairs  # torch-heavy: only for this command
+
+    if synth <= 0 and clips is None:
+        raise InputError("pass --synth N and/or --clips DIR")
+    h, w = parse_size(size)
+    with make_progress() as progress:
+        if synth > 0:
+            task = progress.add_task("synthetic pairs", total=synth)
+            build_synth_pairs(
+                out,
+                synth,
+                frames,
+                h,
+                w,
+                field_from.value,
+                backend=backend.value,
+                on_pair=lambda i: progress.update(task, completed=i + 1),
+            )
+        if clips is not None:
+            task = progress.add_task("clip pairs", total=None)
+            build_clip_pairs(
+                clips,
+                out,
+                frames,
+                (h, w),
+                backend=backend.value,
+                on_pair=lambda i: progress.update(task, completed=i + 1),
+            )
+    console.print(f"dit pairs: written to {out}/ (next: gsdit dit prepare --pairs {out} ...)")

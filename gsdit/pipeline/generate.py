@@ -1,0 +1,107 @@
+"""``generate``: render the guidance videos (:func:`gsdit.pipeline.render.render`), then repair each with
+GS-DiT into ``<camera>/generated.mp4``.
+
+The weights are loaded first and the GS-DiT options and clip rules checked before rendering, so a bad
+checkpoint, device or step count fails before minutes of work.
+"""
+
+from __future__ import annotations
+
+import math
+
+from gsdit.dit.generate import OFFLOAD_MODES, generate_from_guidance, load_pipeline
+from gsdit.errors import InputError
+from gsdit.io.atomic import atomic_path
+from gsdit.io.clip import Clip
+from gsdit.io.contact_sheet import save_contact_sheet
+from gsdit.io.video import read_video, write_video
+from gsdit.pipeline.devices import check_device
+from gsdit.pipeline.options import (
+    ClipOptions,
+    DepthOptions,
+    EditOptions,
+    FieldOptions,
+    GenerateOptions,
+    OutputOptions,
+)
+from gsdit.pipeline.outputs import record_outputs
+from gsdit.pipeline.render import RenderJob, render
+
+__all__ = ["GenerateOptions", "check_generate_options", "check_generate_clip", "generate"]
+
+
+def check_generate_options(opts: GenerateOptions) -> None:
+    """The sampling options, before anything is loaded or rendered."""
+    if opts.steps < 1:
+        raise InputError(f"--steps must be >= 1, got {opts.steps}")
+    if not (math.isfinite(opts.guidance_scale) and opts.guidance_scale >= 0):
+        raise InputError(f"--guidance-scale must be a finite number >= 0, got {opts.guidance_scale}")
+    if opts.offload not in OFFLOAD_MODES:
+        raise InputError(f"--offload must be one of {', '.join(OFFLOAD_MODES)}, got {opts.offload!r}")
+    check_device(opts.device)
+
+
+def check_generate_clip(clip: Clip) -> None:
+    """GS-DiT's VAE needs 8k+1 frames (4 frames a latent, an even latent count), sizes divisible by 16."""
+    T, H, W = clip.num_frames, clip.height, clip.width
+    if (T - 1) % 8 != 0:
+        raise InputError(
+            f"GS-DiT needs 8k+1 frames (9, 17, ..., 49); the clip has {T}: "
+            f"pass --frames {8 * ((T - 1) // 8) + 1}"
+        )
+    if H % 16 or W % 16:
+        raise InputError(
+            f"GS-DiT needs a height and width divisible by 16; the clip is {H}x{W}: pass --size 320x512"
+        )
+
+
+def generate(
+    clip_opts: ClipOptions,
+    depth_opts: DepthOptions,
+    field_opts: FieldOptions,
+    edit_opts: EditOptions,
+    out: OutputOptions,
+    gen: GenerateOptions,
+    progress=None,  # a rich.progress.Progress, or None
+) -> RenderJob:
+    """Render every camera, then write ``generated.mp4`` beside each ``guidance.mp4`` and a contact sheet."""
+    # 1. Options, then the weights: a missing checkpoint fails before minutes of rendering.
+    check_generate_options(gen)
+    pipe = load_pipeline(
+        gen.dit,
+        device=gen.device,
+        dtype=gen.dtype,
+        offload=gen.offload,
+        vae_tiling=gen.vae_tiling,
+        vae_slicing=gen.vae_slicing,
+    )
+    # 2. The guidance videos (the output folder of `gsdit render`).
+    job = render(
+        clip_opts, depth_opts, field_opts, edit_opts, out, progress=progress, check_clip=check_generate_clip
+    )
+    clip, result = job.clip, job.result
+    # 3. GS-DiT on every camera, written next to its guidance video.
+    rows = [("input", clip.frames)]
+    task = progress.add_task("GS-DiT", total=len(result.cameras)) if progress is not None else None
+    written = []
+    for i, cam in enumerate(result.cameras):
+        guidance, _ = read_video(cam.folder / "guidance.mp4")
+        (video,) = generate_from_guidance(
+            [guidance[:, : clip.height, : clip.width]],
+            gen.dit,
+            prompt=gen.prompt,
+            num_inference_steps=gen.steps,
+            guidance_scale=gen.guidance_scale,
+            seed=gen.seed + i,
+            negative_prompt=gen.negative_prompt,
+            pipe=pipe,
+        )
+        write_video(cam.folder / "generated.mp4", video, clip.fps)
+        written.append(f"{cam.folder.name}/generated.mp4")
+        rows += [(f"{cam.name} (render)", guidance), (f"{cam.name} (GS-DiT)", video)]
+        if task is not None:
+            progress.advance(task)
+    with atomic_path(result.out_dir / "generated_contact_sheet.png") as tmp:
+        save_contact_sheet(tmp, rows)
+    record_outputs(result.out_dir, [*written, "generated_contact_sheet.png"])
+    return job

@@ -1,0 +1,144 @@
+"""Option groups of the commands that load a clip, build a field and render it, as documented dataclasses.
+
+``gsdit render``, ``gsdit generate`` and ``gsdit track`` share these groups; :mod:`gsdit.cli.options` turns
+each field into one command-line option (its flag from the field name, its help from ``metadata["help"]``),
+and the Python API takes the same dataclasses. Defaults live here and nowhere else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+
+__all__ = [
+    "FieldFrom",
+    "Backend",
+    "ClipOptions",
+    "DepthOptions",
+    "FieldOptions",
+    "EditOptions",
+    "OutputOptions",
+    "GenerateOptions",
+    "opt",
+]
+
+
+class FieldFrom(str, Enum):
+    """Where the pseudo 4D Gaussian field comes from."""
+
+    depth = "depth"
+    tracks = "tracks"
+
+
+class Backend(str, Enum):
+    """Rasterizer backend (:func:`gsdit.render.rasterize`)."""
+
+    auto = "auto"
+    cpu = "cpu"
+    torch = "torch"
+    gsplat = "gsplat"
+
+
+OVERWRITE_HELP = (
+    "Write into a folder holding files gsdit did not write (only gsdit's own files are replaced)."
+)
+
+
+def opt(default, help: str, *flags: str, argument: bool = False):
+    """A dataclass field with its command-line help (and, optionally, its flags or argument role).
+
+    ``default=...`` makes the field required (no default in Python, a required option on the command line).
+    """
+    meta = {"help": help, "flags": flags, "argument": argument}
+    if default is ...:
+        return field(metadata=meta)
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class ClipOptions:
+    """Which clip to read and how to cut and resize it."""
+
+    video: Path = opt(..., "Video file, folder of frames, or RGB-D folder (7-Scenes layout).", argument=True)
+    frames: int | None = opt(None, "Take at most N frames.", "--frames", "-n")
+    stride: int = opt(1, "Take every STRIDE-th frame.")
+    start: int = opt(0, "First source frame.")
+    size: str | None = opt(None, "Resize and centre-crop to HEIGHTxWIDTH, e.g. 320x512.")
+    resize_mode: str = opt("crop", "crop (keep aspect, centre crop), resize, or pad.")
+    pattern: str | None = opt(None, "Glob for frame files in a folder (e.g. '*.color.jpg').")
+    fps: float | None = opt(None, "Frame rate of a frame folder (default 24).")
+    fov: float | None = opt(None, "Horizontal field of view in degrees (default 60).")
+    intrinsics: Path | None = opt(None, "Intrinsics file (3x3 text, JSON or npy) of the source.")
+
+
+@dataclass(frozen=True)
+class DepthOptions:
+    """Where the clip's metric depth comes from (an RGB-D folder brings its own)."""
+
+    depth: str | None = opt(
+        None, "Depth: .npy/.npz [T,H,W] metres, a folder of 16-bit PNGs, or a transformers model dir/id."
+    )
+    depth_scale: float | None = opt(None, "Metres per depth unit (16-bit PNG default: 0.001).")
+    depth_pattern: str | None = opt(None, "Glob for depth files in a folder (default *.png).")
+    median_depth: float = opt(2.0, "Median depth (m) of frame 0 for relative depth models.")
+
+
+@dataclass(frozen=True)
+class FieldOptions:
+    """How the pseudo 4D Gaussian field is built."""
+
+    field_from: FieldFrom = opt(FieldFrom.depth, "Build the field from per-frame depth or tracks.")
+    tracks: Path | None = opt(None, "tracks.npz for --field-from tracks.")
+    static_frame: int | None = opt(
+        None, "Lift only this frame and hold it static in the world (posed clips: novel views)."
+    )
+    drop_occluded: bool = opt(False, "Track fields: hide points while the tracks say occluded.")
+    poses: Path | None = opt(None, "Camera-to-world poses [T,4,4] (npy, txt, or *.pose.txt folder).")
+    scale_px: float = opt(0.6, "Gaussian standard deviation in source pixels.")
+    opacity: float = opt(1.0, "Gaussian opacity.")
+
+
+@dataclass(frozen=True)
+class EditOptions:
+    """A rigid motion of a masked object (ramped over the clip)."""
+
+    edit_mask: Path | None = opt(None, "Object mask (folder of PNGs or npy) to move rigidly.")
+    edit_rotate: float = opt(0.0, "Rotate the masked object by DEG about its centroid (ramped).")
+    edit_axis: str = opt("y", "Rotation axis: x, y (vertical), z (optical axis) or 'ax,ay,az'.")
+    edit_translate: str = opt("0,0,0", "Translate the masked object by 'x,y,z' metres (ramped).")
+    edit_start: int = opt(0, "First frame of the edit ramp.")
+    edit_end: int | None = opt(None, "Last frame of the edit ramp (default: last frame).")
+
+
+@dataclass(frozen=True)
+class OutputOptions:
+    """The cameras to render and where the output folder goes."""
+
+    trajectory: list[str] = opt(
+        ..., "Camera: a preset (arcball:left, dolly-zoom:0.4, ...), input, or a JSON.", "--trajectory", "-t"
+    )
+    out: Path = opt(..., "Output folder.", "--out", "-o")
+    save_field: bool = opt(False, "Also write field.npz.", "--save-field")
+    ply: bool = opt(False, "Also write the field at frame 0 as a 3DGS .ply.", "--ply")
+    backend: Backend = opt(Backend.auto, "Rasterizer backend.")
+    overwrite: bool = opt(False, OVERWRITE_HELP)
+
+
+@dataclass(frozen=True)
+class GenerateOptions:
+    """GS-DiT: which weights, and how to sample."""
+
+    dit: str = opt(..., "GS-DiT checkpoint dir or hub id (or a CogVideoX base: widened, untrained).")
+    prompt: str = opt("", "Text prompt (default: empty).")
+    negative_prompt: str | None = opt(None, "Negative prompt for classifier-free guidance.")
+    steps: int = opt(50, "Denoising steps.")
+    guidance_scale: float = opt(6.0, "CFG weight on the text; the render conditions both branches.")
+    seed: int = opt(0, "Seed (camera i uses seed + i).")
+    offload: str = opt("none", "CPU offload: none, model (24 GB cards, with --vae-tiling), sequential.")
+    vae_tiling: bool = opt(False, "Decode the VAE in spatial tiles (lower peak memory).")
+    vae_slicing: bool = opt(False, "Decode the VAE one video at a time.")
+    device: str | None = opt(None, "cpu, cuda, cuda:1 (default: cuda if available).")
+    dtype: str | None = opt(None, "float32, bfloat16 (default: bfloat16 on CUDA).")

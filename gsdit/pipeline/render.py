@@ -1,0 +1,89 @@
+"""``render``: one pseudo 4D Gaussian field of a clip rendered along every camera into an output folder.
+
+The steps, in the order they fail: (1) everything that needs no file (options, the output location), (2) the
+clip, its poses and the edit, (3) depth, (4) the cameras, (5) the field and the edit, (6) the renders and
+the output folder (:func:`gsdit.pipeline.reshoot.reshoot`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from gsdit.field import PseudoGaussianField, export_ply, save_field
+from gsdit.io.clip import Clip
+from gsdit.pipeline.field import build_field, check_field_options, prepare_edit
+from gsdit.pipeline.options import ClipOptions, DepthOptions, EditOptions, FieldOptions, OutputOptions
+from gsdit.pipeline.outputs import check_output_dir
+from gsdit.pipeline.reshoot import ReshootResult, check_trajectories, reshoot
+from gsdit.pipeline.sizes import check_frames
+from gsdit.pipeline.source import input_paths, load_source, with_depth, with_poses
+from gsdit.pipeline.trajectories import build_trajectories
+
+__all__ = ["RenderJob", "render"]
+
+
+@dataclass(frozen=True)
+class RenderJob:
+    """What :func:`render` made: the clip as rendered (with its depth), the field, and the output folder."""
+
+    clip: Clip
+    field: PseudoGaussianField
+    result: ReshootResult
+
+
+def _inputs(clip: ClipOptions, depth: DepthOptions, fld: FieldOptions, edit: EditOptions) -> list[Path]:
+    return input_paths(clip.video, clip.intrinsics, depth.depth, fld.tracks, fld.poses, edit.edit_mask)
+
+
+def render(
+    clip_opts: ClipOptions,
+    depth_opts: DepthOptions,
+    field_opts: FieldOptions,
+    edit_opts: EditOptions,
+    out: OutputOptions,
+    progress=None,  # a rich.progress.Progress, or None
+    check_clip: Callable[[Clip], None] | None = None,
+) -> RenderJob:
+    """Render one pseudo 4D Gaussian field of the clip along every ``out.trajectory`` (multi-camera shooting).
+
+    ``check_clip`` is called on the loaded clip before any heavy work (e.g. GS-DiT's frame-count rule).
+    """
+    # 1. What needs no file: options and the output location.
+    check_frames(clip_opts.frames)
+    check_field_options(field_opts)
+    inputs = _inputs(clip_opts, depth_opts, field_opts, edit_opts)
+    check_output_dir(out.out, out.overwrite, inputs)
+    # 2. The clip: frames, K, optional poses and sensor depth; the edit is checked against it.
+    clip = with_poses(load_source(clip_opts), field_opts.poses)
+    if check_clip is not None:
+        check_clip(clip)
+    edit = prepare_edit(clip, edit_opts)
+    # 3. Depth: files, a model, or the clip's own sensor depth.
+    clip = with_depth(clip, depth_opts, progress=progress is not None)
+    # 4. The cameras, validated before rendering.
+    trajs = build_trajectories(out.trajectory, clip)
+    check_trajectories(clip, trajs)
+    # 5. The field (and the edit).
+    field = build_field(clip, field_opts, edit)
+
+    def extras(tmp: Path) -> None:
+        if out.save_field:
+            save_field(field, tmp / "field.npz")
+        if out.ply:
+            export_ply(field, tmp / "field_t0.ply", t=0)
+
+    # 6. Render every camera and write the output folder.
+    result = reshoot(
+        clip,
+        field,
+        trajs,
+        out.out,
+        backend=out.backend.value,
+        progress=progress,
+        overwrite=out.overwrite,
+        extra_outputs=extras,
+        inputs=inputs,
+    )
+    return RenderJob(clip, field, result)

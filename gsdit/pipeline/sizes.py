@@ -1,0 +1,35 @@
+"""Sizes a user asks for: parsed once, and bounded so that a typo cannot ask for hundreds of GiB."""
+
+from __future__ import annotations
+
+from gsdit.errors import InputError
+from gsdit.io.preprocess import parse_size as _parse
+
+__all__ = ["MAX_PIXELS", "MAX_FRAMES", "parse_size", "check_frames"]
+
+MAX_PIXELS = 8192 * 8192
+"""Largest image (H·W) any command renders or resizes to: 64 Mpx, 768 MiB as float32 RGB."""
+MAX_FRAMES = 100_000
+"""Most frames a camera path or clip may have (an hour at 24 fps is 86,400)."""
+
+
+def parse_size(text: str | None, flag: str = "--size") -> tuple[int, int] | None:
+    """``'320x512'`` → ``(320, 512)`` as (height, width); None stays None. At most :data:`MAX_PIXELS`."""
+    if text is None:
+        return None
+    try:
+        h, w = _parse(text)
+    except InputError:
+        raise InputError(f"{flag} must be HEIGHTxWIDTH such as 320x512, got {text!r}") from None
+    if h * w > MAX_PIXELS:
+        raise InputError(f"{flag} {text} is {h * w / 1e6:.0f} Mpx; at most {MAX_PIXELS / 1e6:.0f} Mpx")
+    return h, w
+
+
+def check_frames(n: int | None, flag: str = "--frames") -> int | None:
+    """A frame count in 1..:data:`MAX_FRAMES` (None stays None)."""
+    if n is None:
+        return None
+    if not 1 <= int(n) <= MAX_FRAMES:
+        raise InputError(f"{flag} must be between 1 and {MAX_FRAMES}, got {n}")
+    return int(n)

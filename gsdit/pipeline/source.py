@@ -1,0 +1,121 @@
+"""Loading what a command works on: the clip (video, frame folder or RGB-D folder), its depth, poses and
+an edit mask. Every function returns a new, checked :class:`~gsdit.io.clip.Clip` (clips are frozen)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gsdit.depth import load_depth
+from gsdit.errors import InputError
+from gsdit.io.clip import Clip
+from gsdit.io.frames import read_masks
+from gsdit.io.preprocess import Geometry
+from gsdit.io.rgbd import is_rgbd_folder, load_poses, load_rgbd_folder
+from gsdit.io.video import load_clip
+from gsdit.pipeline.options import ClipOptions, DepthOptions
+from gsdit.pipeline.sizes import parse_size
+
+__all__ = ["load_source", "with_depth", "with_poses", "load_edit_mask", "input_paths"]
+
+
+def load_source(opts: ClipOptions) -> Clip:
+    """A clip from a video, a frame folder or a posed RGB-D folder (with its sensor depth and poses)."""
+    video = Path(opts.video)
+    if not video.exists():
+        raise InputError(f"input video not found: {video}")
+    if is_rgbd_folder(video) and opts.pattern is None:
+        if opts.size is not None:
+            raise InputError(
+                "--size is not supported for RGB-D folders (their depth and K are used as recorded)"
+            )
+        return load_rgbd_folder(video, max_frames=opts.frames, stride=opts.stride, start=opts.start)
+    return load_clip(
+        video,
+        max_frames=opts.frames,
+        stride=opts.stride,
+        start=opts.start,
+        size=parse_size(opts.size, "--size"),
+        resize_mode=opts.resize_mode,
+        fps=opts.fps,
+        K=opts.intrinsics,
+        fov=opts.fov,
+        pattern=opts.pattern,
+    )
+
+
+def with_depth(clip: Clip, opts: DepthOptions, progress: bool = True, device: str | None = None) -> Clip:
+    """The clip with the depth of ``opts.depth`` (files or a depth model); unchanged without one."""
+    if opts.depth is None:
+        return clip
+    extra = {} if device is None else {"device": device}
+    depth = load_depth(
+        opts.depth,
+        clip,
+        scale=opts.depth_scale,
+        pattern=opts.depth_pattern,
+        median_depth=opts.median_depth,
+        progress=progress,
+        **extra,
+    )
+    if np.shape(depth) != (clip.num_frames, clip.height, clip.width):
+        raise InputError(
+            f"--depth {opts.depth} is {np.shape(depth)}, "
+            f"the clip is {(clip.num_frames, clip.height, clip.width)}"
+        )
+    return clip.with_(depth=depth)
+
+
+def with_poses(clip: Clip, poses: Path | None) -> Clip:
+    """The clip with camera-to-world poses from ``poses`` (the clip's selected frames of them)."""
+    if poses is None:
+        return clip
+    c2w = load_poses(poses)
+    idx = (clip.meta or {}).get("frame_indices")
+    if idx is not None and len(c2w) > max(idx):
+        c2w = c2w[idx]
+    if len(c2w) != clip.num_frames:
+        raise InputError(f"--poses has {len(c2w)} poses, the clip has {clip.num_frames} frames")
+    return clip.with_(c2w=c2w)
+
+
+def load_edit_mask(path: Path, clip: Clip) -> np.ndarray:  # [T, H, W] or [H, W] bool
+    """The object mask of an edit, from a folder of mask images or a .npy/.npz array."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"--edit-mask not found: {path}")
+    if path.is_dir():
+        meta = clip.meta or {}
+        geo = Geometry.from_dict(meta["geometry"]) if "geometry" in meta else None
+        return read_masks(path, indices=meta.get("frame_indices"), geometry=geo)
+    try:
+        loaded = np.load(path, allow_pickle=False)
+        if isinstance(loaded, np.lib.npyio.NpzFile):
+            with loaded:
+                if not loaded.files:
+                    raise InputError(f"--edit-mask {path} holds no array")
+                m = loaded[loaded.files[0]]
+        else:
+            m = loaded
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot read --edit-mask {path}: {e}") from None
+    m = np.asarray(m).astype(bool)
+    if m.shape not in ((clip.height, clip.width), (clip.num_frames, clip.height, clip.width)):
+        raise InputError(
+            f"--edit-mask {path.name} has shape {m.shape}, the clip is "
+            f"{clip.num_frames}x{clip.height}x{clip.width}"
+        )
+    return m
+
+
+def input_paths(*values) -> list[Path]:
+    """The paths among ``values`` that exist on disk (inputs an output folder must never contain)."""
+    out = []
+    for v in values:
+        if v is None:
+            continue
+        p = Path(v)
+        if p.exists():
+            out.append(p)
+    return out
