@@ -203,6 +203,16 @@ def make_trajectory(
     Presets give relative-mode trajectories; a trajectory.json path gives what the file holds (validated
     against ``num_frames``; a global-mode file needs the clip's poses, see
     :meth:`Trajectory.camera_from_source`). ``subject_depth`` is d0 of the dolly zoom.
+
+    The arcball of the paper turns 30° about the pivot (0, 0, 2) by the middle frame and comes back:
+
+    >>> t = make_trajectory("arcball:left", 5, None, 64, 48)
+    >>> t.name, t.mode, len(t)
+    ('arcball-left-30', 'relative', 5)
+    >>> np.degrees(np.arccos(t.c2w[2][0, 0])).round(1), t.c2w[4].round(6).tolist() == np.eye(4).tolist()
+    (np.float64(30.0), True)
+    >>> make_trajectory("zoom:2", 3, None, 64, 48).K[:, 0, 0] / default_K(64, 48)[0, 0]
+    array([1. , 1.5, 2. ])
     """
     if not isinstance(spec, str) or not spec.strip():
         raise InputError(f"camera preset must be a non-empty string, got {spec!r}")

@@ -10,6 +10,10 @@ wrote there (``"files"``), which decides what a later run into the same ``--out`
   ``--overwrite``; with it gsdit's files are replaced one by one (each atomically) and **every other file
   stays**; a user's file whose name gsdit would write is still refused;
 - an ``--out`` that contains an input, or lies inside an input folder: always refused.
+
+The hidden folder's name carries the writing process's id (``.NAME.PID.XXXX.partial``). A run that was
+killed (SIGKILL, power loss) leaves it behind; the next run into the same ``--out`` removes every such
+folder whose process no longer exists (SIGTERM, SIGHUP and Ctrl-C clean up at once).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ __all__ = [
     "check_output_location",
     "check_output_dir",
     "output_dir",
+    "sweep_stale",
     "list_files",
     "record_outputs",
 ]
@@ -121,13 +126,50 @@ def check_output_dir(
         )
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def sweep_stale(out_dir: Path) -> list[Path]:
+    """Remove the ``.NAME.PID.*.partial`` folders (and ``.NAME.old``) of dead runs beside ``out_dir``."""
+    out_dir = Path(out_dir)
+    parent, prefix = out_dir.parent, f".{out_dir.name}."
+    removed = []
+    if not parent.is_dir():
+        return removed
+    for p in parent.iterdir():
+        name = p.name
+        if not name.startswith(prefix) or not p.is_dir():
+            continue
+        rest = name[len(prefix) :]
+        if rest == "old":
+            stale = True
+        elif rest.endswith(".partial"):
+            pid = rest.split(".", 1)[0]
+            stale = not (pid.isdigit() and _alive(int(pid)))
+        else:
+            continue
+        if stale:
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
 @contextlib.contextmanager
 def output_dir(out_dir: Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield a hidden temporary folder beside ``out_dir``; put its files in place only if the block succeeds
     (by the rules of this module's docstring)."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=out_dir.parent))
+    sweep_stale(out_dir)
+    prefix = f".{out_dir.name}.{os.getpid()}."
+    tmp = Path(tempfile.mkdtemp(prefix=prefix, suffix=".partial", dir=out_dir.parent))
     try:
         yield tmp
         os.chmod(tmp, 0o777 & ~_umask())

@@ -14,7 +14,15 @@ MAX_FRAMES = 100_000
 
 
 def parse_size(text: str | None, flag: str = "--size") -> tuple[int, int] | None:
-    """``'320x512'`` → ``(320, 512)`` as (height, width); None stays None. At most :data:`MAX_PIXELS`."""
+    """``'320x512'`` → ``(320, 512)`` as (height, width); None stays None. At most :data:`MAX_PIXELS`.
+
+    >>> parse_size("320x512")
+    (320, 512)
+    >>> parse_size("100000x100000")
+    Traceback (most recent call last):
+    ...
+    gsdit.errors.InputError: --size 100000x100000 is 10000 Mpx; at most 67 Mpx
+    """
     if text is None:
         return None
     try:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gsdit.core.depth import valid_depth
 from gsdit.depth import load_depth
 from gsdit.errors import InputError
 from gsdit.io.clip import Clip
@@ -64,6 +65,8 @@ def with_depth(clip: Clip, opts: DepthOptions, progress: bool = True, device: st
             f"--depth {opts.depth} is {np.shape(depth)}, "
             f"the clip is {(clip.num_frames, clip.height, clip.width)}"
         )
+    if not valid_depth(depth).any():
+        raise InputError(f"--depth {opts.depth} has no valid value (all zero or non-finite)")
     return clip.with_(depth=depth)
 
 

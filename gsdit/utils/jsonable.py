@@ -12,7 +12,11 @@ __all__ = ["jsonable"]
 
 def jsonable(x: Any) -> Any:
     """Dicts, lists, str, int, float, bool and None only; NumPy arrays and scalars become lists and numbers,
-    dict keys strings, and non-finite floats ``None`` (JSON has no NaN or infinity)."""
+    dict keys strings, and non-finite floats ``None`` (JSON has no NaN or infinity).
+
+    >>> jsonable({1: np.arange(3), "x": np.float32(0.5), "bad": float("nan")})
+    {'1': [0, 1, 2], 'x': 0.5, 'bad': None}
+    """
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):

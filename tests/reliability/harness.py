@@ -45,15 +45,16 @@ def snapshot(root: str | os.PathLike) -> dict[str, tuple]:
 
 
 def assert_one_line_error(code: int, err: str, *needles: str) -> str:
-    """Exit code 2 and exactly one non-empty stderr line starting with ``error:`` that names each needle."""
-    lines = [line for line in err.splitlines() if line.strip()]
+    """Exit code 2, no traceback, and exactly one stderr line starting with ``error:`` — the last line (log
+    lines of the work done before the check may precede it) — that names each needle."""
+    lines = [line.strip() for line in err.splitlines() if line.strip()]
     assert code == 2, f"exit code {code}, stderr:\n{err}"
-    assert len(lines) == 1, f"expected one error line, got {len(lines)}:\n{err}"
-    assert lines[0].startswith("error: "), lines[0]
+    assert "Traceback" not in err, err
+    errors = [line for line in lines if line.startswith("error:")]
+    assert len(errors) == 1 and lines[-1] == errors[0], f"expected one closing error line:\n{err}"
     for needle in needles:
-        assert needle in lines[0], f"{needle!r} not named in: {lines[0]}"
-    assert "Traceback" not in err
-    return lines[0]
+        assert needle in errors[0], f"{needle!r} not named in: {errors[0]}"
+    return errors[0]
 
 
 def assert_refused(argv, root, capsys, *needles: str) -> str:
