@@ -17,6 +17,7 @@ from gsdit.depth.files import (
     PNG_DEPTH_SCALE,
     check_scale,
     read_depth_array,
+    read_depth_files,
     read_depth_folder,
     register_depth,
     save_depth,
@@ -33,7 +34,7 @@ from gsdit.depth.scale import (
 )
 from gsdit.errors import InputError
 from gsdit.io.clip import Clip
-from gsdit.io.frames import list_frames
+from gsdit.io.frames import list_frames, match_frame_files
 from gsdit.io.preprocess import Geometry
 
 __all__ = [
@@ -85,14 +86,19 @@ def load_depth(
 
     ``clip_or_frames``: a :class:`~gsdit.io.clip.Clip` (its ``meta`` from :func:`gsdit.io.load_clip` carries
     the source frame indices and preprocessing geometry used to register file depth) or frames [T, H, W, 3].
-    ``indices`` overrides the source frame index of each clip frame (see :mod:`gsdit.depth.files`).
+    ``indices`` overrides the source frame index of each clip frame (see :mod:`gsdit.depth.files`); without
+    it, a PNG folder is matched to a loaded clip's frames by the numbers in the file names (``clip.meta
+    ["frame_numbers"]``, :mod:`gsdit.io.frames`), so that a missing file is an error naming the frame.
     """
     # 1. What the depth must look like
+    numbers, first_number = None, 0
     if isinstance(clip_or_frames, Clip):
         frames = clip_or_frames.frames
         meta = clip_or_frames.meta or {}
         if indices is None:
             indices = meta.get("frame_indices")
+            numbers = meta.get("frame_numbers")  # depth folders are matched by number (gsdit.io.frames)
+            first_number = int(meta.get("first_frame_number", 0))
         geometry = Geometry.from_dict(meta["geometry"]) if "geometry" in meta else None
     else:
         frames = np.asarray(clip_or_frames)
@@ -100,6 +106,8 @@ def load_depth(
         if frames.ndim != 4 or frames.shape[-1] != 3:
             raise InputError(f"frames must be [T,H,W,3], got shape {frames.shape}")
     T, H, W = frames.shape[:3]
+    if numbers is not None and len(numbers) != T:
+        numbers = None  # meta from elsewhere: fall back to positions
 
     # 2. A depth model runs on the frames themselves
     if is_model_source(source):
@@ -120,8 +128,13 @@ def load_depth(
         raise InputError(f"depth source {path} does not exist")
     if path.is_dir():
         files = list_frames(path, pattern or "*.png", extensions=(".png",))
-        sel = select_depth_frames((len(files),), (T, H, W), indices, path.name)
-        depth = read_depth_folder(path, sel, scale=scale, pattern=pattern or "*.png")
+        if numbers is not None:
+            selected = match_frame_files(
+                files, "depth", path, numbers=numbers, first_number=first_number, positions=indices
+            )
+        else:
+            selected = [files[i] for i in select_depth_frames((len(files),), (T, H, W), indices, path.name)]
+        depth = read_depth_files(selected, scale=scale)
         return register_depth(
             depth, num_frames=T, size=(H, W), geometry=geometry, name=path.name, frames_selected=True
         )

@@ -2,9 +2,10 @@
 
 Formats (depth is metric z, 0 = no measurement, DESIGN.md):
 
-- a folder of 16-bit PNG depth maps, one per frame in natural order (``pattern`` picks them in a mixed
-  folder, default ``"*.png"``); value × ``scale`` = metres, ``scale`` defaulting to 0.001 (millimetres, the
-  Kinect / 7-Scenes / TUM-style convention); 0 stays 0;
+- a folder of 16-bit PNG depth maps, one per frame, matched to the clip's frames by the numbers in their
+  names (:mod:`gsdit.io.frames`: a missing file is an error naming the frame; ``pattern`` picks them in a
+  mixed folder, default ``"*.png"``); value × ``scale`` = metres, ``scale`` defaulting to 0.001
+  (millimetres, the Kinect / 7-Scenes / TUM-style convention); 0 stays 0;
 - ``.npy`` [T, H, W] or ``.npz`` (key ``"depth"``, or its only array) in metres, times ``scale`` if given.
 
 Registration (:func:`register_depth`) makes file depth line up with the clip:
@@ -16,12 +17,16 @@ Registration (:func:`register_depth`) makes file depth line up with the clip:
   resize/crop (``clip.meta["geometry"]``); depth at another size with the clip's aspect ratio is resized
   (nearest neighbour, logged); depth with the source's aspect ratio is resized to the source size, then
   gets the clip's resize/crop; anything else is an error naming both shapes.
+
+Every selected frame must hold some valid depth: a frame of only NaN, inf or 0 is an error naming it.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import zipfile
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -38,6 +43,8 @@ __all__ = [
     "PNG_DEPTH_SCALE",
     "read_depth_array",
     "read_depth_folder",
+    "read_depth_files",
+    "check_depth_frames",
     "select_depth_frames",
     "register_depth",
     "save_depth",
@@ -97,8 +104,9 @@ def read_depth_array(path: str | os.PathLike, scale: float | None = None) -> np.
             raise InputError(f"unsupported depth file {path.name} (expected .npy, .npz or a folder of PNGs)")
     except InputError:
         raise
-    except (OSError, ValueError, EOFError) as e:
-        raise InputError(f"cannot read depth file {path.name}: {e}") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise InputError(f"cannot read depth file {path}: {msg}") from None
     if arr.ndim == 2:
         arr = arr[None]
     if arr.ndim != 3 or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
@@ -122,34 +130,55 @@ def read_depth_folder(
 ) -> np.ndarray:
     """Depth [len(indices), H, W] float32 metres from the 16-bit PNGs of ``folder`` (all when indices=None).
 
-    ``scale`` is metres per unit (default 0.001, millimetres). 8-bit PNGs are refused unless ``scale`` is
-    given (they are usually visualisations, not measurements).
+    ``indices`` are positions in the folder's natural order; :func:`gsdit.depth.load_depth` matches a
+    clip's frames by number instead (:mod:`gsdit.io.frames`). ``scale`` is metres per unit (default 0.001,
+    millimetres). 8-bit PNGs are refused unless ``scale`` is given (they are usually visualisations).
     """
     files = list_frames(folder, pattern, extensions=(".png",))
     if indices is None:
         indices = range(len(files))
-    depth = None
-    for k, i in enumerate(indices):
+    for i in indices:
         if not 0 <= i < len(files):
             raise InputError(f"depth frame {i} is out of range for {folder} ({len(files)} files)")
-        img = cv2.imread(str(files[i]), cv2.IMREAD_UNCHANGED)
+    if not indices:
+        raise InputError(f"no depth frames selected from {folder}")
+    return read_depth_files([files[i] for i in indices], scale=scale)
+
+
+def read_depth_files(files: Sequence[Path], scale: float | None = None) -> np.ndarray:
+    """Depth [len(files), H, W] float32 metres from 16-bit PNGs (``scale``: see :func:`read_depth_folder`)."""
+    scale = None if scale is None else check_scale(scale)
+    depth = None
+    for k, f in enumerate(files):
+        img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
         if img is None:
-            raise InputError(f"cannot read depth image {files[i]}")
+            raise InputError(f"cannot read depth image {f}")
         if img.ndim != 2:
-            raise InputError(f"depth image {files[i].name} has {img.shape[2]} channels, expected 1")
+            raise InputError(f"depth image {f} has {img.shape[2]} channels, expected 1")
         if img.dtype == np.uint8 and scale is None:
-            raise InputError(f"depth image {files[i].name} is 8-bit; expected 16-bit depth (or pass a scale)")
+            raise InputError(f"depth image {f} is 8-bit; expected 16-bit depth (or pass a scale)")
+        if img.dtype not in (np.uint8, np.uint16):
+            raise InputError(f"depth image {f} is {img.dtype}; expected 16-bit integers")
         if depth is None:
-            depth = np.empty((len(indices), *img.shape), dtype=np.float32)
+            depth = np.empty((len(files), *img.shape), dtype=np.float32)
         elif img.shape != depth.shape[1:]:
             raise InputError(
-                f"depth image {files[i].name} is {img.shape[1]}x{img.shape[0]}, the first depth image is "
-                f"{depth.shape[2]}x{depth.shape[1]}"
+                f"depth image {f.name} is {img.shape[1]}x{img.shape[0]}, the first depth image "
+                f"{Path(files[0]).name} is {depth.shape[2]}x{depth.shape[1]}"
             )
         depth[k] = img
     if depth is None:
-        raise InputError(f"no depth frames selected from {folder}")
-    return depth * np.float32(check_scale(PNG_DEPTH_SCALE if scale is None else scale))
+        raise InputError("no depth frames selected")
+    return depth * np.float32(PNG_DEPTH_SCALE if scale is None else scale)
+
+
+def check_depth_frames(depth: np.ndarray, name: str) -> None:
+    """Every frame has some valid depth (finite, > 0): a frame of only NaN/0 is a broken file, not data."""
+    valid = np.isfinite(depth) & (depth > 0)
+    empty = np.flatnonzero(~valid.reshape(len(depth), -1).any(axis=1))
+    if empty.size:
+        more = f" ({empty.size} frames)" if empty.size > 1 else ""
+        raise InputError(f"depth {name}: frame {int(empty[0])} has no valid depth (all NaN, inf or 0){more}")
 
 
 def _resize_nearest(depth: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
@@ -179,6 +208,7 @@ def register_depth(
     elif depth.shape[0] != num_frames:
         raise InputError(f"depth {name} has {depth.shape[0]} frames, the clip has {num_frames}")
     h, w = depth.shape[1:]
+    check_depth_frames(depth, name)
     depth = clean_depth(depth)
     if (h, w) == (H, W):
         return depth
@@ -219,7 +249,7 @@ def save_depth(path: str | os.PathLike, depth: np.ndarray, scale: float = PNG_DE
         with atomic_dir(path) as tmp:
             for t, d in enumerate(q):
                 if not cv2.imwrite(str(tmp / f"{t:05d}.png"), d):
-                    raise OSError(f"cannot write {tmp / f'{t:05d}.png'}")
+                    raise InputError(f"cannot write {path}: the PNG writer failed on {t:05d}.png")
     else:
         raise InputError(f"depth output {path.name} must be .npy, .npz or a folder (no suffix)")
     log.debug("wrote depth %s to %s", depth.shape, path)

@@ -6,6 +6,23 @@ a mixed folder, e.g. ``"*.color.jpg"`` in a 7-Scenes sequence where depth and po
 
 Frame selection is the same everywhere (video files, frame folders, depth folders, mask folders): source
 frames ``start, start + stride, start + 2·stride, ...``, at most ``max_frames`` of them.
+
+Frame-indexed folders (depth PNGs, object masks) are matched to the clip's frames by number, so that a
+missing file is an error and never shifts every later frame by one:
+
+1. A file's *number* is the last run of digits in its name without the extension (``00012.png`` → 12,
+   ``frame-000012.depth.png`` → 12). A folder is *numbered* when every file has a number and no two share
+   one.
+2. Every clip frame has a source frame number: its position in a video (0, 1, 2, ...); in a numbered frame
+   folder the number of its file, otherwise its position. :func:`gsdit.io.load_clip` records them in
+   ``clip.meta["frame_numbers"]`` and the source's first number in ``clip.meta["first_frame_number"]``.
+3. A numbered depth/mask folder numbered from the same first number as the source gives each clip frame
+   the file with the frame's number (a folder for the whole video serves any selection of it).
+4. Otherwise a folder with exactly one file per clip frame, numbered 0, 1, ..., T−1 (as ``gsdit depth``
+   and :func:`write_frames` write them) or not numbered at all, is the clip's own and is taken in order.
+5. Anything else is an error naming the first clip frame without a file (or the two first numbers when the
+   folder counts from elsewhere, e.g. 1-based files for a 0-based video: rename them). A folder without
+   numbers is matched by position, as the clip's frames were selected (it cannot show a gap).
 """
 
 from __future__ import annotations
@@ -18,9 +35,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from PIL import Image
 
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_dir
+from gsdit.io.clip import Clip
 from gsdit.io.preprocess import Geometry, preprocess_geometry
 
 __all__ = [
@@ -34,11 +53,16 @@ __all__ = [
     "read_masks",
     "write_frames",
     "to_uint8",
+    "file_number",
+    "frame_numbers",
+    "match_frame_files",
+    "masks_for_clip",
 ]
 
 log = logging.getLogger(__name__)
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png")
+MASK_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp")
 
 
 def natural_key(name: str) -> tuple:
@@ -63,6 +87,56 @@ def list_frames(
         what = f"matching {pattern!r}" if pattern is not None else f"({'/'.join(extensions)})"
         raise InputError(f"folder {folder} has no image files {what}")
     return sorted(files, key=lambda p: natural_key(p.name))
+
+
+def file_number(path: str | os.PathLike) -> int | None:
+    """The frame number of a file: the last run of digits in its name without the extension, else None."""
+    name = Path(path).name
+    stem = name[: -len(Path(name).suffix)] if Path(name).suffix else name
+    runs = re.findall(r"\d+", stem)
+    return int(runs[-1]) if runs else None
+
+
+def frame_numbers(files: Sequence[str | os.PathLike]) -> list[int] | None:
+    """The number of each file, or None when the folder is not numbered (a file without, or a repeat)."""
+    nums = [file_number(f) for f in files]
+    if any(n is None for n in nums) or len(set(nums)) != len(nums):
+        return None
+    return nums
+
+
+def match_frame_files(
+    files: Sequence[Path],  # the folder's files in natural order (list_frames)
+    what: str,  # "depth", "mask": names the folder in messages
+    folder: str | os.PathLike,
+    *,
+    numbers: Sequence[int],  # source frame number of each clip frame
+    first_number: int = 0,  # the source's first frame number
+    positions: Sequence[int] | None = None,  # source position of each clip frame (for unnumbered folders)
+) -> list[Path]:
+    """The file of each clip frame, matched by number (module docstring); InputError on a gap."""
+    files, numbers = list(files), [int(k) for k in numbers]
+    T = len(numbers)
+    nums = frame_numbers(files)
+    if nums is not None:
+        by_number = dict(zip(nums, files, strict=True))
+        base = min(nums)
+        if base == first_number and all(k in by_number for k in numbers):
+            return [by_number[k] for k in numbers]
+        if len(files) == T and sorted(nums) == list(range(T)):
+            return [by_number[k] for k in range(T)]  # the clip's own folder, one file per clip frame
+        missing = [k for k in numbers if k not in by_number]
+        counts = f"its files are numbered from {base}, the clip's source frames from {first_number}"
+        if not missing:
+            raise InputError(f"{what} folder {folder}: {counts}; cannot tell which file is which frame's")
+        more = f" ({len(missing)} frames have none)" if len(missing) > 1 else ""
+        hint = f"; {counts}" if base != first_number else ""
+        raise InputError(f"{what} folder {folder} has no file for frame {missing[0]}{more}{hint}")
+    if len(files) == T:
+        return files
+    if positions is not None and len(positions) == T and len(files) > max(positions):
+        return [files[int(i)] for i in positions]
+    raise InputError(f"{what} folder {folder} has {len(files)} files, the clip has {T} frames")
 
 
 def check_selection(start: int = 0, stride: int = 1, max_frames: int | None = None) -> None:
@@ -177,6 +251,8 @@ def read_masks(
     resize_mode: str = "crop",
     geometry: Geometry | None = None,
     pattern: str | None = None,
+    numbers: Sequence[int] | None = None,
+    first_number: int = 0,
 ) -> np.ndarray:
     """Object masks [T, H, W] bool from a folder of mask images (DAVIS: 0/255 PNG, one per frame).
 
@@ -184,26 +260,34 @@ def read_masks(
     ids) are True where the id is non-zero. Use the same ``indices`` (or start/stride/max_frames) and the
     same ``geometry`` (or size/resize_mode) as the video so that masks and frames stay registered; masks are
     resized by nearest neighbour.
-    """
-    from PIL import Image
 
-    files = list_frames(folder, pattern, extensions=(".png", ".jpg", ".jpeg", ".bmp"))
-    if indices is None:
-        indices = select_indices(len(files), start, stride, max_frames)
+    With the clip's source frame ``numbers`` (and the source's ``first_number``) the files are matched
+    by number (module docstring); a missing mask is then an error naming the frame. :func:`masks_for_clip`
+    takes all of this from a clip.
+    """
+    files = list_frames(folder, pattern, extensions=MASK_EXTENSIONS)
+    if numbers is not None:
+        selected = match_frame_files(
+            files, "mask", folder, numbers=numbers, first_number=first_number, positions=indices
+        )
     else:
-        indices = _check_indices(indices, len(files), f"mask folder {folder}")
+        if indices is None:
+            indices = select_indices(len(files), start, stride, max_frames)
+        else:
+            indices = _check_indices(indices, len(files), f"mask folder {folder}")
+        selected = [files[i] for i in indices]
     masks = None
-    for k, i in enumerate(indices):
+    for k, f in enumerate(selected):
         try:
-            with Image.open(files[i]) as im:
+            with Image.open(f) as im:
                 m = np.asarray(im) > 0 if im.mode == "P" else np.asarray(im.convert("L")) > 127
         except OSError as e:
-            raise InputError(f"cannot read mask {files[i]}: {e}") from None
+            raise InputError(f"cannot read mask {f}: {e}") from None
         if masks is None:
-            masks = np.empty((len(indices), *m.shape), dtype=bool)
+            masks = np.empty((len(selected), *m.shape), dtype=bool)
         elif m.shape != masks.shape[1:]:
             raise InputError(
-                f"mask {files[i].name} is {m.shape[1]}x{m.shape[0]}, the first mask {files[indices[0]].name} "
+                f"mask {f.name} is {m.shape[1]}x{m.shape[0]}, the first mask {selected[0].name} "
                 f"is {masks.shape[2]}x{masks.shape[1]}"
             )
         masks[k] = m
@@ -215,6 +299,26 @@ def read_masks(
             f"{geometry.src_hw[1]}x{geometry.src_hw[0]}"
         )
     return geometry.apply_masks(masks)
+
+
+def masks_for_clip(folder: str | os.PathLike, clip: Clip, pattern: str | None = None) -> np.ndarray:
+    """Object masks [T, H, W] bool of ``clip`` from a mask folder: its frames (by number when
+    ``clip.meta`` records them, module docstring) and its preprocessing (``clip.meta["geometry"]``)."""
+    meta = clip.meta or {}
+    geo = Geometry.from_dict(meta["geometry"]) if "geometry" in meta else None
+    masks = read_masks(
+        folder,
+        indices=meta.get("frame_indices"),
+        numbers=meta.get("frame_numbers"),
+        first_number=int(meta.get("first_frame_number", 0)),
+        geometry=geo,
+        pattern=pattern,
+    )
+    if geo is None and masks.shape[1:] != (clip.height, clip.width):
+        raise InputError(
+            f"masks in {folder} are {masks.shape[2]}x{masks.shape[1]}, the clip is {clip.width}x{clip.height}"
+        )
+    return masks
 
 
 def write_frames(folder: str | os.PathLike, frames: np.ndarray, start_number: int = 0) -> Path:

@@ -23,7 +23,15 @@ import numpy as np
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
 from gsdit.io.clip import Clip
-from gsdit.io.frames import check_selection, read_frame_folder, read_masks, to_uint8
+from gsdit.io.frames import (
+    check_selection,
+    frame_numbers,
+    list_frames,
+    read_frame_folder,
+    read_masks,
+    to_uint8,
+)
+from gsdit.io.intrinsics import K_from_fov, default_K, load_K
 from gsdit.io.preprocess import Geometry, preprocess_geometry
 
 __all__ = [
@@ -40,6 +48,7 @@ log = logging.getLogger(__name__)
 
 VIDEO_EXTENSIONS = (".mp4", ".mov", ".m4v", ".webm", ".mkv", ".avi")
 DEFAULT_FOLDER_FPS = 24.0  # frame folders carry no rate; DAVIS sequences are 24 fps
+FRAME_COUNT_TOLERANCE = 0.02  # decoded frames may fall short of the declared count by this (or 1 frame)
 
 
 @dataclass
@@ -48,8 +57,10 @@ class DecodedVideo:
 
     frames: np.ndarray  # [T, H, W, 3] uint8 RGB
     fps: float  # effective rate of the selected frames: source_fps / stride
-    indices: list[int]  # source frame index of each frame
+    indices: list[int]  # source frame index (position) of each frame
     source_fps: float
+    numbers: list[int] | None = None  # source frame number of each frame (io.frames): None = the indices
+    first_number: int = 0  # the source's first frame number
 
 
 def _check_fps(fps: float | None) -> float | None:
@@ -90,6 +101,20 @@ def _frame_to_rgb(frame) -> np.ndarray:
     return frame.to_ndarray(format="rgb24", **kw)
 
 
+def _declared_frames(container, stream, fps: float) -> int | None:
+    """How many frames the container says the stream has: its frame count, else duration × rate."""
+    if stream.frames:
+        return int(stream.frames)
+    seconds = None
+    if stream.duration and stream.time_base:
+        seconds = float(stream.duration * stream.time_base)
+    elif container.duration:
+        seconds = container.duration / 1_000_000  # av.time_base
+    if seconds is None or fps <= 0:
+        return None
+    return int(seconds * fps)
+
+
 def _decode_file(
     path: Path, start: int, stride: int, max_frames: int | None
 ) -> tuple[list[np.ndarray], list[int], float, int]:
@@ -105,6 +130,7 @@ def _decode_file(
             stream.thread_type = "AUTO"
             rate = stream.average_rate or stream.guessed_rate or stream.base_rate
             fps = float(rate) if rate else 0.0
+            declared = _declared_frames(container, stream, fps)
             for i, frame in enumerate(container.decode(stream)):
                 n = i + 1
                 if i >= start and (i - start) % stride == 0:
@@ -117,6 +143,12 @@ def _decode_file(
                     indices.append(i)
                     if max_frames is not None and len(frames) >= max_frames:
                         break
+            else:  # decoded to the end: as many frames as the container declares?
+                if declared is not None and declared - n > max(1, round(FRAME_COUNT_TOLERANCE * declared)):
+                    raise InputError(
+                        f"video {path} is cut short or damaged: it declares {declared} frames, "
+                        f"only {n} decode"
+                    )
     except InputError:
         raise
     except (av.FFmpegError, OSError, ValueError, IndexError) as e:
@@ -149,7 +181,10 @@ def decode_video(
             path, start=start, stride=stride, max_frames=max_frames, pattern=pattern
         )
         src_fps = fps if fps is not None else DEFAULT_FOLDER_FPS
-        return DecodedVideo(frames, src_fps / stride, indices, src_fps)
+        nums = frame_numbers(list_frames(path, pattern))
+        if nums is None:
+            return DecodedVideo(frames, src_fps / stride, indices, src_fps)
+        return DecodedVideo(frames, src_fps / stride, indices, src_fps, [nums[i] for i in indices], min(nums))
     if path.suffix.lower() not in VIDEO_EXTENSIONS:
         raise InputError(
             f"unsupported video file {path.name} "
@@ -232,20 +267,18 @@ def _source_K(
     K: np.ndarray | str | os.PathLike | None, fov: float | None, width: int, height: int
 ) -> tuple[np.ndarray, str]:
     """Intrinsics of the source frames (before preprocessing) and where they came from."""
-    from gsdit.camera import intrinsics
-
     if K is not None and fov is not None:
         raise InputError("give either K or fov, not both")
     if K is not None:
         if isinstance(K, str | os.PathLike):
-            return np.asarray(intrinsics.load_K(K, width=width, height=height), dtype=np.float64), str(K)
+            return np.asarray(load_K(K, width=width, height=height), dtype=np.float64), str(K)
         K = np.asarray(K, dtype=np.float64)
         if K.shape != (3, 3) or not np.all(np.isfinite(K)):
             raise InputError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
         return K, "given"
     if fov is not None:
-        return np.asarray(intrinsics.K_from_fov(width, height, float(fov)), dtype=np.float64), f"fov {fov}"
-    return np.asarray(intrinsics.default_K(width, height), dtype=np.float64), "default"
+        return np.asarray(K_from_fov(width, height, float(fov)), dtype=np.float64), f"fov {fov}"
+    return np.asarray(default_K(width, height), dtype=np.float64), "default"
 
 
 def _clip_name(path: Path) -> str:
@@ -284,7 +317,9 @@ def load_clip(
        degrees, else the default 60° horizontal field of view; transformed with the frames.
     4. Optional ``masks``: a folder of mask images, taken with the same frames and the same geometry.
 
-    ``clip.meta`` records ``frame_indices``, ``source_size`` (H, W), ``source_fps`` and ``geometry`` so
+    ``clip.meta`` records ``frame_indices`` (source positions), ``frame_numbers`` and ``first_frame_number``
+    (the source's frame numbers, for matching depth and mask folders by number: :mod:`gsdit.io.frames`),
+    ``source_size`` (H, W), ``source_fps`` and ``geometry`` so
     that depth files can later be registered with the clip (:func:`gsdit.depth.load_depth`).
     """
     path = Path(path)
@@ -292,9 +327,17 @@ def load_clip(
     H0, W0 = v.frames.shape[1:3]
     geo: Geometry = preprocess_geometry((H0, W0), size, resize_mode)
     K0, k_source = _source_K(K, fov, W0, H0)
+    numbers = list(v.numbers) if v.numbers is not None else list(v.indices)
     clip_masks = None
     if masks is not None:
-        clip_masks = read_masks(masks, indices=v.indices, geometry=geo, pattern=mask_pattern)
+        clip_masks = read_masks(
+            masks,
+            indices=v.indices,
+            numbers=numbers,
+            first_number=v.first_number,
+            geometry=geo,
+            pattern=mask_pattern,
+        )
     frames = geo.apply_frames(v.frames)
     log.info(
         "loaded %s: %d frames %dx%d -> %dx%d (%s), %.3g fps",
@@ -310,6 +353,8 @@ def load_clip(
     meta = {
         "source": str(path),
         "frame_indices": list(v.indices),
+        "frame_numbers": numbers,
+        "first_frame_number": int(v.first_number),
         "stride": int(stride),
         "source_size": (int(H0), int(W0)),
         "source_fps": float(v.source_fps),
