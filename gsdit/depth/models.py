@@ -32,6 +32,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from gsdit.depth.scale import DEFAULT_MAX_DEPTH_RATIO, DEFAULT_MEDIAN_DEPTH, DEPTH_KINDS, to_metric
 from gsdit.errors import InputError
@@ -247,8 +248,6 @@ class _progress:
     def __enter__(self):
         if not self.enabled:
             return lambda n: None
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
         self._bar = Progress(
             TextColumn("{task.description}"),
             BarColumn(),

@@ -333,7 +333,8 @@ def write_frames(folder: str | os.PathLike, frames: np.ndarray, start_number: in
     with atomic_dir(folder) as tmp:
         for t, f in enumerate(frames):
             img = cv2.cvtColor(f, cv2.COLOR_RGB2BGR) if f.ndim == 3 else f
-            if not cv2.imwrite(str(tmp / f"{t + start_number:05d}.png"), img):
-                raise OSError(f"cannot write {tmp / f'{t + start_number:05d}.png'}")
+            name = f"{t + start_number:05d}.png"
+            if not cv2.imwrite(str(tmp / name), img):
+                raise InputError(f"cannot write {folder}: the PNG writer failed on {name}")
     log.debug("wrote %d frames to %s", len(frames), folder)
     return folder

@@ -19,6 +19,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.io.clip import Clip
+from gsdit.io.intrinsics import load_K
 
 __all__ = ["is_rgbd_folder", "load_rgbd_folder", "load_poses", "orthonormalize_poses"]
 
@@ -104,7 +105,7 @@ def load_rgbd_folder(
     K_file = p / "camera-intrinsics.txt"
     if not K_file.exists():
         raise InputError(f"{p}: camera-intrinsics.txt not found")
-    K = np.loadtxt(K_file).reshape(3, 3)
+    K = load_K(K_file, width=frames[0].shape[1], height=frames[0].shape[0])
     c2w = load_poses(p, ids) if (p / f"{ids[0]}.pose.txt").exists() else None
     return Clip(
         frames=np.stack(frames),

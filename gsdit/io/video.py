@@ -8,6 +8,11 @@ rate, so it takes the ``fps`` argument, 24 by default (DAVIS is captured at 24 f
 Writing: H.264 (libx264, yuv420p, constant quality ``crf``) in mp4. yuv420p needs even sizes, so an odd
 height or width gets one extra row/column that repeats the last one (edge replication; the file is then one
 pixel taller/wider than the frames).
+
+A damaged file is an error naming it, never a shorter clip: decoding errors, and a stream that ends more
+than 5 % (at least 2 frames) before the frame count its container declares (or its duration × rate) — a
+download cut short, whose index at the front (mp4 "faststart") still lists every frame. Reading only the
+first frames (``max_frames``) of such a file stops before the damage and works.
 """
 
 from __future__ import annotations
@@ -48,7 +53,7 @@ log = logging.getLogger(__name__)
 
 VIDEO_EXTENSIONS = (".mp4", ".mov", ".m4v", ".webm", ".mkv", ".avi")
 DEFAULT_FOLDER_FPS = 24.0  # frame folders carry no rate; DAVIS sequences are 24 fps
-FRAME_COUNT_TOLERANCE = 0.02  # decoded frames may fall short of the declared count by this (or 1 frame)
+FRAME_COUNT_TOLERANCE = 0.05  # decoded frames may fall short of the declared count by this (or 2)
 
 
 @dataclass
@@ -144,7 +149,7 @@ def _decode_file(
                     if max_frames is not None and len(frames) >= max_frames:
                         break
             else:  # decoded to the end: as many frames as the container declares?
-                if declared is not None and declared - n > max(1, round(FRAME_COUNT_TOLERANCE * declared)):
+                if declared is not None and declared - n > max(2, round(FRAME_COUNT_TOLERANCE * declared)):
                     raise InputError(
                         f"video {path} is cut short or damaged: it declares {declared} frames, "
                         f"only {n} decode"
@@ -339,7 +344,7 @@ def load_clip(
             pattern=mask_pattern,
         )
     frames = geo.apply_frames(v.frames)
-    log.info(
+    log.debug(
         "loaded %s: %d frames %dx%d -> %dx%d (%s), %.3g fps",
         path.name,
         len(v.indices),
