@@ -20,6 +20,7 @@ from gsdit.io import (
     write_video,
 )
 from gsdit.io.frames import natural_key, select_indices
+from gsdit.io.intrinsics import DEFAULT_FOV_DEG, K_from_fov, check_image_size, default_K, load_K
 
 
 def smooth_frames(T: int, H: int, W: int) -> np.ndarray:
@@ -261,8 +262,6 @@ def test_geometry_errors():
 
 
 def test_load_clip(tmp_path):
-    from gsdit.camera.intrinsics import K_from_fov, default_K
-
     frames = smooth_frames(7, 60, 100)
     write_video(tmp_path / "v.mp4", frames, fps=20)
     clip = load_clip(tmp_path / "v.mp4", size=(40, 40), stride=2, start=1, max_frames=3)
@@ -281,6 +280,26 @@ def test_load_clip(tmp_path):
     np.testing.assert_allclose(given.K, [[40.0, 0, 25.0], [0, 40.0, 15.0], [0, 0, 1]])
     with pytest.raises(InputError, match="either K or fov"):
         load_clip(tmp_path / "v.mp4", K=K, fov=60.0)
+    (tmp_path / "K.json").write_text('{"fx": 80, "cx": 50, "cy": 30}')
+    from_file = load_clip(tmp_path / "v.mp4", K=tmp_path / "K.json", max_frames=1)
+    np.testing.assert_allclose(from_file.K, K)
+    assert from_file.meta["K_source"] == str(tmp_path / "K.json")
+
+
+def test_intrinsics_inputs(tmp_path):
+    """io.intrinsics: the default, a field of view, files (the floor below gsdit.camera)."""
+    np.testing.assert_allclose(K_from_fov(100, 60, 90.0), [[50.0, 0, 50.0], [0, 50.0, 30.0], [0, 0, 1]])
+    np.testing.assert_allclose(default_K(100, 60), K_from_fov(100, 60, DEFAULT_FOV_DEG))
+    np.savetxt(tmp_path / "K.txt", K_from_fov(64, 48, 60.0))
+    np.testing.assert_allclose(load_K(tmp_path / "K.txt", 64, 48), K_from_fov(64, 48, 60.0))
+    with pytest.raises(InputError, match="field of view must be in"):
+        K_from_fov(10, 10, 180.0)
+    with pytest.raises(InputError, match="outside the 16x12 image"):
+        load_K(tmp_path / "K.txt", 16, 12)
+    with pytest.raises(InputError, match="not found"):
+        load_K(tmp_path / "nope.txt")
+    with pytest.raises(InputError, match="image size must be positive"):
+        check_image_size(0, 4)
 
 
 def test_masks_follow_the_frames(tmp_path):
@@ -370,3 +389,28 @@ def test_save_figure_writes_atomically_and_closes_pyplot_figures(tmp_path):
     save_figure(Figure(), tmp_path / "c")  # no suffix: PNG
     assert (tmp_path / "c").read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.svg", "c"]  # no temporaries left
+
+
+def test_frame_numbers_and_matching(tmp_path):
+    """Frame-indexed folders are matched by the last number in the file names (io.frames docstring)."""
+    from gsdit.io.frames import file_number, frame_numbers, match_frame_files
+
+    assert file_number("00012.png") == 12 and file_number("frame-000012.depth.png") == 12
+    assert file_number("cam2_0007.jpg") == 7 and file_number("mask.png") is None
+    assert frame_numbers(["a1.png", "a2.png"]) == [1, 2]
+    assert frame_numbers(["a1.png", "b.png"]) is None and frame_numbers(["x_1.png", "y_1.png"]) is None
+    files = [Path(f"{k:05d}.png") for k in range(10)]
+    assert match_frame_files(files, "depth", "d", numbers=[2, 5]) == [files[2], files[5]]
+    own = files[:3]  # one per clip frame, 0..T-1: the clip's own folder
+    assert match_frame_files(own, "depth", "d", numbers=[4, 6, 8]) == own
+    with pytest.raises(InputError, match="depth folder d has no file for frame 3"):
+        match_frame_files(files[:3] + files[4:], "depth", "d", numbers=[0, 3, 6])
+    one_based = [Path(f"{k:04d}.png") for k in range(1, 11)]
+    assert match_frame_files(one_based, "mask", "m", numbers=[3, 4], first_number=1) == one_based[2:4]
+    with pytest.raises(InputError, match="numbered from 1, the clip's source frames from 0"):
+        match_frame_files(one_based, "mask", "m", numbers=[3, 4], first_number=0)
+    plain = [Path(n) for n in ("a.png", "b.png", "c.png", "d.png")]  # no numbers: by position
+    assert match_frame_files(plain, "mask", "m", numbers=[1, 3], positions=[1, 3]) == [plain[1], plain[3]]
+    assert match_frame_files(plain[:2], "mask", "m", numbers=[1, 3], positions=[1, 3]) == plain[:2]
+    with pytest.raises(InputError, match="mask folder m has 3 files, the clip has 2 frames"):
+        match_frame_files(plain[:3], "mask", "m", numbers=[1, 3], positions=[1, 3])
