@@ -38,7 +38,7 @@ __all__ = ["atomic_path", "atomic_dir", "save_figure", "write_error", "WRITE_ERR
 
 WRITE_ERRNOS = frozenset(
     getattr(errno, name)
-    for name in ("ENOSPC", "EDQUOT", "EROFS", "EACCES", "EPERM", "EFBIG", "EIO", "ENOTDIR", "EISDIR")
+    for name in ("ENOSPC", "EDQUOT", "EROFS", "EACCES", "EPERM", "EFBIG", "EIO")
     if hasattr(errno, name)
 )
 """errno values that mean "this output cannot be written here" (turned into InputError)."""
@@ -174,17 +174,22 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         tmp = Path(tempfile.mkdtemp(prefix=_tmp_prefix(path.name), suffix=".partial", dir=path.parent))
     except OSError as e:
         raise write_error(path, e) from None
+    moved = False
     try:
         yield tmp
         os.chmod(tmp, _umask_mode(directory=True))
         if path.exists():
             shutil.rmtree(old, ignore_errors=True)
             os.replace(path, old)
+            moved = True
             os.replace(tmp, path)
+            moved = False
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp, path)
     except BaseException as e:
+        if moved and not path.exists():
+            os.replace(old, path)  # interrupted between the renames: the previous version stays
         shutil.rmtree(tmp, ignore_errors=True)
         if _is_write_error(e):
             raise write_error(path, e) from None

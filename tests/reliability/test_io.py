@@ -261,6 +261,25 @@ def test_leftovers_old_folder_of_a_cut_swap(tmp_path):
     assert listing(tmp_path) == ["frames"] and listing(out) == ["b.png"]
 
 
+def test_leftovers_interrupted_swap_keeps_the_previous_folder(tmp_path, monkeypatch):
+    """Ctrl-C/SIGTERM between atomic_dir's two renames left NAME missing (defect before)."""
+    out = tmp_path / "frames"
+    out.mkdir()
+    (out / "a.png").write_bytes(b"previous")
+    real, calls = os.replace, []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:  # NAME -> .NAME.old done, .partial -> NAME not yet
+            raise KeyboardInterrupt
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises(KeyboardInterrupt), atomic_dir(out) as tmp:
+        (tmp / "b.png").write_bytes(b"new")
+    assert listing(tmp_path) == ["frames"] and listing(out) == ["a.png"]
+
+
 def test_leftovers_terminated_is_a_keyboard_interrupt():
     """SIGTERM inside terminate_gracefully raises Terminated, a KeyboardInterrupt (defect before)."""
     from gsdit.utils.signals import Terminated, terminate_gracefully
