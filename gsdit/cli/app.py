@@ -1,14 +1,14 @@
 """The ``gsdit`` command line: one typer app over :mod:`gsdit.pipeline`.
 
 Every command turns bad input into ``error: <one line>`` on stderr and exit code 2, and writes its
-outputs atomically (nothing half-written is left behind). SIGTERM and SIGHUP stop a command the way
-Ctrl-C does, so its temporary files are removed.
+outputs atomically (nothing half-written is left behind). Ctrl-C exits with 130; SIGTERM and SIGHUP
+remove the temporary entries being written and exit with 128 + the signal
+(:func:`gsdit.utils.signals.exit_on_signal`).
 """
 
 from __future__ import annotations
 
 import logging
-import signal
 import sys
 
 import typer
@@ -23,6 +23,7 @@ from gsdit.cli.train import train_app
 from gsdit.cli.trajectory import trajectory_app
 from gsdit.errors import InputError
 from gsdit.utils.progress import err_console
+from gsdit.utils.signals import exit_on_signal
 
 __all__ = ["app", "main"]
 
@@ -63,26 +64,14 @@ def _root(verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug log
     _setup_logging(verbose)
 
 
-def _interrupt(signum, _frame) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: runs the app, turning bad input into a one-line error and exit code 2."""
-    previous = {}
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        try:
-            previous[sig] = signal.signal(sig, _interrupt)
-        except ValueError:  # not the main thread (e.g. called from a worker): leave signals alone
-            pass
     try:
-        app(args=argv, prog_name="gsdit")
+        with exit_on_signal():
+            app(args=argv, prog_name="gsdit")
     except InputError as e:
         err_console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
         sys.exit(2)
     except KeyboardInterrupt:
         err_console.print("interrupted")
         sys.exit(130)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)

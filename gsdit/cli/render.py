@@ -11,7 +11,7 @@ from rich.table import Table
 
 from gsdit.cli.options import grouped
 from gsdit.depth import load_depth, save_depth
-from gsdit.errors import InputError
+from gsdit.io.outputs import check_output_file, check_writable_dir
 from gsdit.pipeline.demo import DemoOptions, run_demo
 from gsdit.pipeline.options import (
     ClipOptions,
@@ -21,7 +21,6 @@ from gsdit.pipeline.options import (
     GenerateOptions,
     OutputOptions,
 )
-from gsdit.pipeline.outputs import check_output_location
 from gsdit.pipeline.render import render
 from gsdit.pipeline.reshoot import ReshootResult
 from gsdit.pipeline.source import load_source
@@ -108,9 +107,10 @@ def depth_cmd(
     batch_size: int = typer.Option(4, help="Frames per model call."),
 ) -> None:
     """Estimate metric depth for every frame with a depth model and save it for `gsdit render --depth`."""
-    if out.suffix.lower() not in (".npz", ".npy", ""):
-        raise InputError(f"--out {out.name} must be .npz, .npy or a folder")
-    check_output_location(out)
+    if out.suffix:
+        check_output_file(out, "--out", (".npz", ".npy"))
+    else:
+        check_writable_dir(out, "--out")
     clip = load_source(
         ClipOptions(video=video, frames=frames, stride=stride, start=start, size=size, pattern=pattern)
     )

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from gsdit.camera import K_from_fov, make_trajectory, preview_trajectory
-from gsdit.pipeline.outputs import check_output_location
+from gsdit.io.outputs import check_output_file
 from gsdit.pipeline.sizes import check_frames, parse_size
 from gsdit.utils.progress import console
 
@@ -31,7 +31,7 @@ def trajectory_preview(
 ) -> None:
     """Draw camera paths and frustums to a PNG."""
     check_frames(frames)
-    check_output_location(out)
+    check_output_file(out, "--out")
     h, w = parse_size(size)
     K = K_from_fov(w, h, fov)
     trajs = [make_trajectory(s, frames, K, w, h, subject_depth=subject) for s in spec]

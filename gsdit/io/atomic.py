@@ -33,8 +33,19 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from gsdit.errors import InputError
+from gsdit.utils.signals import live_temporary
 
-__all__ = ["atomic_path", "atomic_dir", "save_figure", "write_error", "WRITE_ERRNOS", "pid_alive"]
+__all__ = [
+    "atomic_path",
+    "atomic_dir",
+    "save_figure",
+    "write_error",
+    "WRITE_ERRNOS",
+    "pid_alive",
+    "temp_prefix",
+    "sweep_leftovers",
+    "recover_old",
+]
 
 WRITE_ERRNOS = frozenset(
     getattr(errno, name)
@@ -48,7 +59,7 @@ def _host_tag() -> str:
     return hashlib.sha1(socket.gethostname().encode()).hexdigest()[:8]
 
 
-def _tmp_prefix(name: str) -> str:
+def temp_prefix(name: str) -> str:
     return f".{name}.{os.getpid()}-{_host_tag()}-"
 
 
@@ -72,7 +83,7 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
-def _sweep(parent: Path, name: str, suffix: str) -> None:
+def sweep_leftovers(parent: Path, name: str, suffix: str) -> None:
     """Remove the temporary entries of earlier writes to ``parent/name`` whose process is gone."""
     if not parent.is_dir():
         return
@@ -129,15 +140,16 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     path = Path(path)
     _make_parent(path)
     suffix = f".partial{path.suffix}"
-    _sweep(path.parent, path.stem, suffix)
+    sweep_leftovers(path.parent, path.stem, suffix)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(path.stem), suffix=suffix, dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(path.stem), suffix=suffix, dir=path.parent)
     except OSError as e:
         raise write_error(path, e) from None
     os.close(fd)
     tmp = Path(tmp)
     try:
-        yield tmp
+        with live_temporary(tmp):
+            yield tmp
         if tmp.exists():
             os.chmod(tmp, _umask_mode(directory=False))
         os.replace(tmp, path)
@@ -148,7 +160,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
-def _recover_old(path: Path, old: Path) -> None:
+def recover_old(path: Path, old: Path) -> None:
     """A ``.name.old`` left by a killed swap: drop it when ``path`` exists, else put it back."""
     if not old.exists():
         return
@@ -168,15 +180,16 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     path = Path(path)
     _make_parent(path)
     old = path.with_name(f".{path.name}.old")
-    _sweep(path.parent, path.name, ".partial")
+    sweep_leftovers(path.parent, path.name, ".partial")
     try:
-        _recover_old(path, old)
-        tmp = Path(tempfile.mkdtemp(prefix=_tmp_prefix(path.name), suffix=".partial", dir=path.parent))
+        recover_old(path, old)
+        tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(path.name), suffix=".partial", dir=path.parent))
     except OSError as e:
         raise write_error(path, e) from None
     moved = False
     try:
-        yield tmp
+        with live_temporary(tmp):
+            yield tmp
         os.chmod(tmp, _umask_mode(directory=True))
         if path.exists():
             shutil.rmtree(old, ignore_errors=True)

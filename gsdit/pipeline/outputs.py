@@ -11,9 +11,9 @@ wrote there (``"files"``), which decides what a later run into the same ``--out`
   stays**; a user's file whose name gsdit would write is still refused;
 - an ``--out`` that contains an input, or lies inside an input folder: always refused.
 
-The hidden folder's name carries the writing process's id (``.NAME.PID.XXXX.partial``). A run that was
-killed (SIGKILL, power loss) leaves it behind; the next run into the same ``--out`` removes every such
-folder whose process no longer exists (SIGTERM, SIGHUP and Ctrl-C clean up at once).
+The hidden folder is named as :mod:`gsdit.io.atomic` names its temporaries (with the writer's process id):
+a run that was killed (SIGKILL, power loss) leaves it behind, and the next run into the same ``--out``
+removes it by that module's rule (SIGTERM, SIGHUP and Ctrl-C clean up at once).
 """
 
 from __future__ import annotations
@@ -27,16 +27,16 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from gsdit.errors import InputError
-from gsdit.io.atomic import atomic_path
+from gsdit.io.atomic import atomic_path, recover_old, sweep_leftovers, temp_prefix
+from gsdit.io.outputs import check_writable_dir
+from gsdit.utils.signals import live_temporary
 
 __all__ = [
     "MANIFEST",
     "manifest_files",
     "foreign_files",
-    "check_output_location",
     "check_output_dir",
     "output_dir",
-    "sweep_stale",
     "list_files",
     "record_outputs",
 ]
@@ -78,18 +78,6 @@ def foreign_files(out_dir: Path) -> list[str]:
     return [f for f in list_files(out_dir) if f not in known]
 
 
-def check_output_location(path: Path, flag: str = "--out") -> None:
-    """Fail now if ``path`` could not be created later: a parent that is a file, or not writable."""
-    path = Path(path)
-    p = path if path.exists() else path.parent
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    if not p.is_dir():
-        raise InputError(f"{flag} {path}: cannot create it ({p} is not a folder)")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise InputError(f"{flag} {path}: {p} is not writable")
-
-
 def _inside(child: Path, parent: Path) -> bool:
     return child == parent or parent in child.parents
 
@@ -110,7 +98,7 @@ def check_output_dir(
             raise InputError(
                 f"{flag} {out_dir} lies inside the input folder {inp}: choose another output folder"
             )
-    check_output_location(out_dir, flag)
+    check_writable_dir(out_dir, flag)
     if not out_dir.is_dir() or not any(out_dir.iterdir()):
         return
     foreign = foreign_files(out_dir)
@@ -126,54 +114,20 @@ def check_output_dir(
         )
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
-
-
-def sweep_stale(out_dir: Path) -> list[Path]:
-    """Remove the ``.NAME.PID.*.partial`` folders (and ``.NAME.old``) of dead runs beside ``out_dir``."""
-    out_dir = Path(out_dir)
-    parent, prefix = out_dir.parent, f".{out_dir.name}."
-    removed = []
-    if not parent.is_dir():
-        return removed
-    for p in parent.iterdir():
-        name = p.name
-        if not name.startswith(prefix) or not p.is_dir():
-            continue
-        rest = name[len(prefix) :]
-        if rest == "old":
-            stale = True
-        elif rest.endswith(".partial"):
-            pid = rest.split(".", 1)[0]
-            stale = not (pid.isdigit() and _alive(int(pid)))
-        else:
-            continue
-        if stale:
-            shutil.rmtree(p, ignore_errors=True)
-            removed.append(p)
-    return removed
-
-
 @contextlib.contextmanager
 def output_dir(out_dir: Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield a hidden temporary folder beside ``out_dir``; put its files in place only if the block succeeds
     (by the rules of this module's docstring)."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    sweep_stale(out_dir)
-    prefix = f".{out_dir.name}.{os.getpid()}."
-    tmp = Path(tempfile.mkdtemp(prefix=prefix, suffix=".partial", dir=out_dir.parent))
+    sweep_leftovers(out_dir.parent, out_dir.name, ".partial")  # of killed runs (gsdit.io.atomic's rule)
+    recover_old(out_dir, out_dir.with_name(f".{out_dir.name}.old"))
+    tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(out_dir.name), suffix=".partial", dir=out_dir.parent))
     try:
-        yield tmp
-        os.chmod(tmp, 0o777 & ~_umask())
-        _commit(tmp, out_dir, overwrite)
+        with live_temporary(tmp):
+            yield tmp
+            os.chmod(tmp, 0o777 & ~_umask())
+            _commit(tmp, out_dir, overwrite)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

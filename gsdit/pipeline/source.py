@@ -11,8 +11,7 @@ from gsdit.core.depth import valid_depth
 from gsdit.depth import load_depth
 from gsdit.errors import InputError
 from gsdit.io.clip import Clip
-from gsdit.io.frames import read_masks
-from gsdit.io.preprocess import Geometry
+from gsdit.io.frames import masks_for_clip
 from gsdit.io.rgbd import is_rgbd_folder, load_poses, load_rgbd_folder
 from gsdit.io.video import load_clip
 from gsdit.pipeline.options import ClipOptions, DepthOptions
@@ -89,9 +88,7 @@ def load_edit_mask(path: Path, clip: Clip) -> np.ndarray:  # [T, H, W] or [H, W]
     if not path.exists():
         raise InputError(f"--edit-mask not found: {path}")
     if path.is_dir():
-        meta = clip.meta or {}
-        geo = Geometry.from_dict(meta["geometry"]) if "geometry" in meta else None
-        return read_masks(path, indices=meta.get("frame_indices"), geometry=geo)
+        return masks_for_clip(path, clip)
     try:
         loaded = np.load(path, allow_pickle=False)
         if isinstance(loaded, np.lib.npyio.NpzFile):

@@ -14,10 +14,10 @@ from pathlib import Path
 from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.io.clip import Clip
+from gsdit.io.outputs import check_output_file
 from gsdit.io.tracks import save_tracks
 from gsdit.pipeline.devices import check_device
 from gsdit.pipeline.options import ClipOptions, DepthOptions, opt
-from gsdit.pipeline.outputs import check_output_location
 from gsdit.pipeline.sizes import check_frames
 from gsdit.pipeline.source import load_source, with_depth
 from gsdit.tracking import available_methods, make_tracker
@@ -66,15 +66,6 @@ def default_vis_path(out: Path) -> Path:
     return out.with_name(f"{out.stem}_vis.mp4")
 
 
-def _check_output(path: Path, flag: str, suffix: str) -> None:
-    """Fail now, before any work, if ``path`` could not be written later (nothing is created here)."""
-    if path.suffix.lower() != suffix:
-        raise InputError(f"{flag} {path} must end in {suffix}")
-    if path.is_dir():
-        raise InputError(f"{flag} {path} is a folder")
-    check_output_location(path, flag)
-
-
 def check_track_options(opts: TrackOptions) -> Path | None:
     """Everything about the tracking options that needs no file; returns the visualisation path (or None)."""
     method, init = opts.method, opts.init
@@ -98,9 +89,9 @@ def check_track_options(opts: TrackOptions) -> Path | None:
         raise InputError(f"--vis-stride must be >= 1, got {opts.vis_stride}")
     check_device(opts.device)
     vis = None if opts.no_vis else (opts.vis if opts.vis is not None else default_vis_path(opts.out))
-    _check_output(opts.out, "--out", ".npz")
+    check_output_file(opts.out, "--out", ".npz")
     if vis is not None:
-        _check_output(vis, "--vis", ".mp4")
+        check_output_file(vis, "--vis", ".mp4")
         if vis.resolve() == opts.out.resolve():
             raise InputError(f"--vis and --out are the same file: {opts.out}")
     return vis

@@ -8,13 +8,13 @@ import sys
 import pytest
 
 from gsdit.errors import InputError
+from gsdit.io.atomic import temp_prefix
 from gsdit.pipeline.outputs import (
     MANIFEST,
     check_output_dir,
     foreign_files,
     manifest_files,
     output_dir,
-    sweep_stale,
 )
 
 
@@ -90,18 +90,15 @@ def test_failed_block_leaves_nothing(tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-def test_sweep_removes_only_dead_runs(tmp_path):
-    dead = subprocess.run(
-        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
-    )
-    dead_pid = int(dead.stdout)
-    (tmp_path / f".o.{dead_pid}.abc.partial").mkdir()
-    (tmp_path / f".o.{os.getpid()}.def.partial").mkdir()  # a live run (this one)
-    (tmp_path / ".o.old").mkdir()
-    (tmp_path / ".other.1.x.partial").mkdir()  # another output's
-    removed = sweep_stale(tmp_path / "o")
-    assert sorted(p.name for p in removed) == sorted([".o.old", f".o.{dead_pid}.abc.partial"])
-    assert sorted(p.name for p in tmp_path.iterdir()) == [
-        f".o.{os.getpid()}.def.partial",
-        ".other.1.x.partial",
-    ]
+def test_leftovers_of_a_killed_run_are_swept(tmp_path, monkeypatch):
+    code = "import os; print(os.getpid())"
+    dead = int(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout)
+    with monkeypatch.context() as m:
+        m.setattr(os, "getpid", lambda: dead)
+        stale = tmp_path / f"{temp_prefix('o')}abc.partial"
+    live = tmp_path / f"{temp_prefix('o')}def.partial"  # this process: a run in progress
+    other = tmp_path / f"{temp_prefix('x')}abc.partial"  # another output's
+    for p in (stale, live, other):
+        p.mkdir()
+    _write(tmp_path / "o")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["o", live.name, other.name])

@@ -164,7 +164,7 @@ def test_field_no_valid_depth_names_no_dolly_zoom(user_clip, tmp_path, capsys):
     """All-invalid depth with an arcball said "dolly zoom" (defect before)."""
     np.save(tmp_path / "zero.npy", np.zeros((9, 48, 64), np.float32))
     argv = ["render", user_clip / "clip.mp4", "--depth", tmp_path / "zero.npy", "-t", "arcball:left"]
-    line = assert_refused([*argv, "--out", tmp_path / "out"], tmp_path, capsys, "zero.npy", "no valid value")
+    line = assert_refused([*argv, "--out", tmp_path / "out"], tmp_path, capsys, "zero.npy", "no valid")
     assert "dolly" not in line
 
 
@@ -273,9 +273,10 @@ def test_signal_sigterm_leaves_no_partial(user_clip, tmp_path):
     proc = _render_process(user_clip, tmp_path / "out")
     assert _wait_for_partial(tmp_path, proc), proc.stderr.read().decode()
     time.sleep(0.5)
+    assert proc.poll() is None, "the render ended before it could be stopped"
     proc.send_signal(signal.SIGTERM)
     proc.wait(60)
-    assert proc.returncode == 130
+    assert proc.returncode == 128 + signal.SIGTERM, proc.stderr.read().decode()
     assert snapshot(tmp_path) == {}
 
 
@@ -285,6 +286,7 @@ def test_signal_sigkill_swept_by_next_run(user_clip, tmp_path, capsys):
     proc = _render_process(user_clip, out)
     assert _wait_for_partial(tmp_path, proc), proc.stderr.read().decode()
     time.sleep(0.5)
+    assert proc.poll() is None, "the render ended before it could be stopped"
     proc.kill()
     proc.wait(60)
     assert any(".partial" in p.name for p in tmp_path.iterdir())
