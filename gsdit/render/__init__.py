@@ -5,25 +5,29 @@ readable PyTorch twin (:mod:`.reference`) or gsplat's CUDA kernels (:mod:`.gspla
 are imported only when used, so importing this package does no work.
 """
 
-from gsdit.render.rasterize import (
+from gsdit.render.constants import (
     ALPHA_MAX,
     ALPHA_MIN,
     BACKENDS,
     EPS2D,
+    MAX_OPACITY,
+    MAX_PIXELS,
+    MAX_SCALE,
     NEAR_PLANE,
     SIGMA_EXTENT,
     T_MIN,
     TILE_SIZE,
-    RenderOutput,
-    gsplat_available,
-    rasterize,
 )
+from gsdit.render.rasterize import RenderOutput, gsplat_available, rasterize
 
 __all__ = [
     "ALPHA_MAX",
     "ALPHA_MIN",
     "BACKENDS",
     "EPS2D",
+    "MAX_OPACITY",
+    "MAX_PIXELS",
+    "MAX_SCALE",
     "NEAR_PLANE",
     "SIGMA_EXTENT",
     "TILE_SIZE",

@@ -43,7 +43,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from gsdit.errors import InputError
-from gsdit.render.rasterize import ALPHA_MAX, ALPHA_MIN, EPS2D, NEAR_PLANE, SIGMA_EXTENT, T_MIN, TILE_SIZE
+from gsdit.render.constants import ALPHA_MAX, ALPHA_MIN, EPS2D, NEAR_PLANE, SIGMA_EXTENT, T_MIN, TILE_SIZE
 
 __all__ = ["rasterize_cpu"]
 

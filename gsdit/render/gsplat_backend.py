@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import torch
 
-from gsdit.render.rasterize import ALPHA_MAX, TILE_SIZE
+from gsdit.render.constants import ALPHA_MAX, TILE_SIZE
 from gsdit.render.reference import project
 
 __all__ = ["rasterize_gsplat"]

@@ -13,7 +13,7 @@ rasterizer), fixed here once for every backend:
    (tile (tx, ty) covers x ∈ [16·tx, 16·tx + 16), y likewise) that the square [u−r, u+r]×[v−r, v+r]
    overlaps, i.e. tx ∈ [floor(u/16 − r/16), ceil(u/16 + r/16)) clamped to the image (``TILE_SIZE``).
 3. **Culling.** z ≤ ``NEAR_PLANE`` (0.01 m; no far plane), footprints that overlap no tile (fully
-   off-screen), and Gaussians with a non-finite mean, scale, opacity or projection are dropped.
+   off-screen), and Gaussians whose projection overflows (non-finite u, v or conic) are dropped.
    Gaussians whose footprint overlaps the image partially are kept.
 4. **Alpha.** At the pixel centre p = (j + 0.5, i + 0.5), d = p − (u, v):
    α = min(0.99, o·exp(−½ dᵀ Σ2D⁻¹ d)); fragments with α < 1/255 are skipped.
@@ -22,6 +22,14 @@ rasterizer), fixed here once for every backend:
    it adds weight w = α·T and sets T = T'.
 6. **Outputs.** rgb = Σ w_i c_i + T_final·background (black by default); alpha = 1 − T_final (coverage);
    depth = Σ w_i z_i / Σ w_i where some fragment was added (the normalised expected z), else 0.
+
+Input (refused with :class:`~gsdit.errors.InputError` before any work): means finite; colours finite
+and within [0, 1]; opacities finite and within [0, ``MAX_OPACITY``] (above 1 only the 0.99 clamp of
+step 4 limits α); scales finite and within [0, ``MAX_SCALE``] (10⁶ m — a Gaussian
+wider than that is not a splat, and its Σ2D would overflow float32); width·height at most
+``MAX_PIXELS`` (2²⁶ ≈ 67 M pixels, checked before the output is allocated). The projection (steps 1–2)
+is computed in float64 by every backend and rounded to the compositing precision, so a huge but
+accepted Gaussian (scale 10⁶ m) covers the image with α = min(0.99, o) in every backend alike.
 
 Backends: ``"cpu"`` (numba tile rasterizer, :mod:`gsdit.render.cpu`), ``"torch"`` (the readable reference
 twin, :mod:`gsdit.render.reference`), ``"gsplat"`` (CUDA kernels of the gsplat package,
@@ -44,31 +52,11 @@ from typing import Any
 import numpy as np
 
 from gsdit.errors import InputError
+from gsdit.render.constants import BACKENDS, MAX_OPACITY, MAX_PIXELS, MAX_SCALE, TILE_SIZE
 
-__all__ = [
-    "ALPHA_MAX",
-    "ALPHA_MIN",
-    "BACKENDS",
-    "EPS2D",
-    "NEAR_PLANE",
-    "SIGMA_EXTENT",
-    "TILE_SIZE",
-    "T_MIN",
-    "RenderOutput",
-    "gsplat_available",
-    "rasterize",
-]
+__all__ = ["RenderOutput", "gsplat_available", "rasterize"]
 
 logger = logging.getLogger(__name__)
-
-NEAR_PLANE = 0.01  # metres: Gaussians with z <= NEAR_PLANE are culled
-EPS2D = 0.3  # px²: screen-space dilation added to the diagonal of Σ2D
-SIGMA_EXTENT = 3.0  # footprint radius in standard deviations of the major axis
-TILE_SIZE = 16  # pixels per tile side; the footprint selects whole tiles
-ALPHA_MAX = 0.99  # α is clamped to this
-ALPHA_MIN = 1.0 / 255.0  # fragments with α below this are skipped
-T_MIN = 1e-4  # a pixel stops once its transmittance would fall below this
-BACKENDS = ("auto", "cpu", "torch", "gsplat")
 
 
 @dataclass
@@ -132,6 +120,28 @@ def _check_int(name: str, value: Any) -> int:
     return v
 
 
+def _check_values(name: str, x: Any, lo: float | None, hi: float | None, what: str) -> None:
+    """Every entry of ``x`` finite and within [lo, hi] (None: unbounded), else InputError naming ``name``."""
+    if _is_tensor(x):
+        if x.numel() == 0:
+            return
+        x = x.detach()
+        if not x.is_floating_point():
+            x = x.double()
+        finite = bool(x.isfinite().all())
+        x_min, x_max = (float(x.min()), float(x.max())) if finite else (0.0, 0.0)
+    else:
+        x = np.asarray(x)
+        if x.size == 0:
+            return
+        finite = bool(np.isfinite(x).all())
+        x_min, x_max = (float(x.min()), float(x.max())) if finite else (0.0, 0.0)
+    if not finite:
+        raise InputError(f"{name} must be finite, got non-finite entries")
+    if (lo is not None and x_min < lo) or (hi is not None and x_max > hi):
+        raise InputError(f"{name} must be {what}, got values in [{x_min:g}, {x_max:g}]")
+
+
 def _check_inputs(means, colors, opacities, scales, K, width, height, background, backend):
     """Validate shapes and values; return (width, height, K float64 [3,3], background float32 [3])."""
     if backend not in BACKENDS:
@@ -164,6 +174,14 @@ def _check_inputs(means, colors, opacities, scales, K, width, height, background
         raise InputError("K must have the form [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew)")
     width = _check_int("width", width)
     height = _check_int("height", height)
+    if width * height > MAX_PIXELS:
+        raise InputError(
+            f"width x height = {width}x{height} exceeds the rasterizer's limit of {MAX_PIXELS} pixels"
+        )
+    _check_values("means", means, None, None, "finite")
+    _check_values("colors", colors, 0.0, 1.0, "within [0, 1]")
+    _check_values("opacities", opacities, 0.0, MAX_OPACITY, f"within [0, {MAX_OPACITY:g}]")
+    _check_values("scales", scales, 0.0, MAX_SCALE, f"within [0, {MAX_SCALE:g}] metres")
     if background is None:
         bg = np.zeros(3, np.float32)
     else:

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import torch
 
-from gsdit.render.rasterize import ALPHA_MAX, ALPHA_MIN, EPS2D, NEAR_PLANE, SIGMA_EXTENT, T_MIN, TILE_SIZE
+from gsdit.render.constants import ALPHA_MAX, ALPHA_MIN, EPS2D, NEAR_PLANE, SIGMA_EXTENT, T_MIN, TILE_SIZE
 
 __all__ = ["Projection", "project", "rasterize_reference"]
 
@@ -26,20 +26,15 @@ class Projection(NamedTuple):
     valid: torch.Tensor  # [N] bool: survives culling
 
 
-def project(
-    means: torch.Tensor,  # [N, 3] camera-space centres
-    scales: torch.Tensor,  # [N] or [N, 3] standard deviations
-    opacities: torch.Tensor,  # [N]
-    colors: torch.Tensor,  # [N, 3] (only checked for finiteness)
-    K: torch.Tensor,  # [3, 3]
-    width: int,
-    height: int,
-) -> Projection:
-    """EWA projection (Zwicker et al. 2002; 3DGS Eq. 5) of axis-aligned Gaussians, footprint and culling."""
-    x, y, z = means.unbind(-1)
-    var = (scales[:, None] if scales.ndim == 1 else scales).expand(-1, 3) ** 2  # diag(Σ3D)
+def _ewa(
+    x: torch.Tensor,  # [N] camera-space mean
+    y: torch.Tensor,
+    zs: torch.Tensor,  # [N] depth (> NEAR_PLANE)
+    var: torch.Tensor,  # [N, 3] diag(Σ3D)
+    K: torch.Tensor,  # [3, 3] in the dtype of x
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # uv [N, 2], conic [N, 3], radius [N]
+    """Projected mean, Σ2D⁻¹ and the 3σ radius, in the dtype of the inputs."""
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    zs = torch.where(z > NEAR_PLANE, z, torch.ones_like(z))  # placeholder depth for culled points
     # Σ2D = J Σ3D Jᵀ + eps2d·I,  J = [[fx/z, 0, −fx·x/z²], [0, fy/z, −fy·y/z²]]
     j00, j02 = fx / zs, -fx * x / zs**2
     j11, j12 = fy / zs, -fy * y / zs**2
@@ -56,6 +51,36 @@ def project(
     lam_max = 0.5 * (sxx + syy) + torch.sqrt((0.5 * (sxx - syy)) ** 2 + sxy**2)
     radius = torch.ceil(SIGMA_EXTENT * torch.sqrt(lam_max))
     uv = torch.stack([fx * x / zs + cx, fy * y / zs + cy], dim=-1)
+    return uv, conic, radius
+
+
+def project(
+    means: torch.Tensor,  # [N, 3] camera-space centres
+    scales: torch.Tensor,  # [N] or [N, 3] standard deviations
+    opacities: torch.Tensor,  # [N]
+    colors: torch.Tensor,  # [N, 3] (only checked for finiteness)
+    K: torch.Tensor,  # [3, 3]
+    width: int,
+    height: int,
+) -> Projection:
+    """EWA projection (Zwicker et al. 2002; 3DGS Eq. 5) of axis-aligned Gaussians, footprint and culling.
+
+    Computed in the dtype of ``means``; the Gaussians whose float32 projection overflows (huge scales,
+    means far off-axis close to the near plane) are projected again in float64 and rounded, as the cpu
+    kernel projects everything, so both backends draw or drop them alike.
+    """
+    x, y, z = means.unbind(-1)
+    var = (scales[:, None] if scales.ndim == 1 else scales).expand(-1, 3) ** 2  # diag(Σ3D)
+    zs = torch.where(z > NEAR_PLANE, z, torch.ones_like(z))  # placeholder depth for culled points
+    uv, conic, radius = _ewa(x, y, zs, var, K.to(means.dtype))
+    r_ok = torch.isfinite(radius)
+    over = ~(torch.isfinite(torch.cat([var, uv, conic], -1)).all(-1) & r_ok)
+    if means.dtype != torch.float64 and bool(over.any()):
+        s64 = (scales[:, None] if scales.ndim == 1 else scales)[over].to(torch.float64)
+        p64 = (v[over].to(torch.float64) for v in (x, y, zs))
+        uv64, conic64, r64 = _ewa(*p64, s64.expand(-1, 3) ** 2, K.to(torch.float64))
+        uv[over], conic[over], radius[over] = uv64.to(uv.dtype), conic64.to(uv.dtype), r64.to(uv.dtype)
+        r_ok[over] = torch.isfinite(r64)
 
     # Tiles that the square footprint [u−r, u+r]×[v−r, v+r] overlaps (gsplat's isect_tiles rule).
     n_tiles = torch.tensor([-(-width // TILE_SIZE), -(-height // TILE_SIZE)], device=means.device)
@@ -65,8 +90,8 @@ def project(
     hi = torch.minimum(hi.clamp(min=0), n_tiles).nan_to_num(0).long()
     tiles = torch.stack([lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]], dim=-1)
 
-    finite = torch.cat([means, var, uv, conic, radius[:, None], opacities[:, None], colors], -1)
-    valid = (z > NEAR_PLANE) & torch.isfinite(finite).all(-1) & (hi > lo).all(-1)
+    finite = torch.cat([means, uv, conic, opacities[:, None], colors], -1)
+    valid = (z > NEAR_PLANE) & torch.isfinite(finite).all(-1) & r_ok & (hi > lo).all(-1)
     return Projection(uv, conic, z, radius, tiles, valid)
 
 

@@ -391,13 +391,12 @@ def test_culled_points_contribute_nothing(backend: str) -> None:
                 [0.001, 0, 0.005],
                 [50, 0, 1],
                 [0, -80, 2],
-                [np.nan, 0, 1],
             ],
             f32,
         ),
-        colors=np.full((7, 3), 0.5, f32),
-        opacities=np.full(7, 0.9, f32),
-        scales=np.full(7, 0.01, f32),
+        colors=np.full((6, 3), 0.5, f32),
+        opacities=np.full(6, 0.9, f32),
+        scales=np.full(6, 0.01, f32),
     )
     junk["opacities"][0] = 0.0
     out = render(concat(scene, junk), backend)
