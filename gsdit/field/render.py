@@ -9,6 +9,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
+from gsdit.render import MAX_PIXELS, rasterize
 
 __all__ = ["RenderedVideo", "render_field", "source_times"]
 
@@ -54,8 +55,6 @@ def render_field(
     M_i⁻¹ p. Intrinsics are the trajectory's per-frame K, or the field's. ``on_frame(i)`` is called
     after each frame (progress bars).
     """
-    from gsdit.render import rasterize
-
     H, W = field.image_size
     H, W = height or H, width or W
     times = source_times(trajectory, field.num_frames)

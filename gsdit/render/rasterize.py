@@ -219,6 +219,7 @@ def rasterize(
         backend = "gsplat" if gsplat_available() else "cpu"
 
     # 2. Render with the backend.
+    # The backends are imported when used: cpu needs numba, the others torch.
     if backend == "cpu":
         from gsdit.render.cpu import rasterize_cpu
 

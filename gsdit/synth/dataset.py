@@ -74,6 +74,7 @@ from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
 from gsdit.synth.groundtruth import dense_tracks, pixel_centres
+from gsdit.synth.raycast import render_scene
 from gsdit.synth.scene import Scene, make_scene
 
 __all__ = [
@@ -179,8 +180,6 @@ def _f16_bits(a: np.ndarray) -> np.ndarray:  # float -> int16 float16 bit patter
 
 def make_sequence(seed: int, frames: int = 24, height: int = 256, width: int = 256) -> dict[str, np.ndarray]:
     """Render sequence ``seed`` and its exact dense tracks; returns the encoded arrays of ``seq-*.npz``."""
-    from gsdit.synth.raycast import render_scene
-
     scene, q = sequence_scene(seed, frames, height, width)
     render = render_scene(scene)
     tracks = dense_tracks(scene, q)

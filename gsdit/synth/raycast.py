@@ -25,6 +25,7 @@ import numba as nb
 import numpy as np
 
 from gsdit.errors import InputError
+from gsdit.io.clip import Clip
 from gsdit.synth.scene import Scene
 from gsdit.synth.textures import texture_rgb
 
@@ -447,8 +448,6 @@ def raycast_pixels(
 
 def scene_clip(scene: Scene, render: SceneRender | None = None):
     """The source video of ``scene`` as a :class:`gsdit.io.clip.Clip` with exact depth, poses and ids."""
-    from gsdit.io.clip import Clip
-
     if render is None:
         render = render_scene(scene)
     if render.rgb.ndim != 4:

@@ -8,7 +8,6 @@ The PyTorch training dataset lives in :mod:`gsdit.tracking.dataset` (imported on
 from gsdit.core.tracks import Tracks
 from gsdit.io.tracks import load_tracks, save_tracks
 from gsdit.tracking.api import (
-    MethodUnavailable,
     SparseTracks,
     available_methods,
     make_tracker,
@@ -29,5 +28,4 @@ __all__ = [
     "available_methods",
     "sample_tracks",
     "SparseTracks",
-    "MethodUnavailable",
 ]

@@ -8,7 +8,7 @@ query frames (the sparse benchmark queries of :func:`track_queries` reuse it). N
 
 Methods: ``"init"`` and ``"dis"`` (:mod:`gsdit.tracking.baselines`) and ``"d3dpt"``, the learned tracker
 (:mod:`gsdit.tracking.predictor`; options ``weights``, ``device``, ``batch_size``, ``iters``); it raises
-:class:`MethodUnavailable` when its weights are missing. ``depth`` may be
+:class:`gsdit.errors.MethodUnavailable` when its weights are missing. ``depth`` may be
 None for the baselines (2D-only benchmarks): the tracks then carry a depth of 1 m.
 """
 
@@ -21,12 +21,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from gsdit.core.tracks import Tracks
-from gsdit.errors import InputError
+from gsdit.errors import InputError, MethodUnavailable
 from gsdit.tracking.baselines import DISTracker, InitTracker, sample_bilinear
 
 __all__ = [
     "DenseTracker",
-    "MethodUnavailable",
     "SparseTracks",
     "available_methods",
     "make_tracker",
@@ -39,10 +38,6 @@ __all__ = [
 
 class DenseTracker(Protocol):
     def track(self, query_frame: int) -> Tracks: ...
-
-
-class MethodUnavailable(InputError, NotImplementedError):
-    """A known tracking method that cannot run here (e.g. no trained weights)."""
 
 
 @dataclass(frozen=True)
@@ -65,7 +60,7 @@ def available_methods() -> dict[str, str]:
 
 
 def _d3dpt(frames, depth, K, **options) -> DenseTracker:
-    from gsdit.tracking.predictor import D3DPTTracker
+    from gsdit.tracking.predictor import D3DPTTracker  # lazy: the learned tracker needs torch
 
     return D3DPTTracker(frames, depth, K, **options)
 

@@ -1,6 +1,6 @@
 """Running D3D-PT on a video: initialisation, padding, streaming over target frames, device and precision.
 
-    from gsdit.tracking import D3DPTPredictor
+    from gsdit.tracking.predictor import D3DPTPredictor
     pred = D3DPTPredictor.from_pretrained()            # weights/d3dpt-cpu-small (shipped)
     tracks = pred.track(frames, depth, K, query_frame=0)
 
@@ -30,10 +30,13 @@ import torch.nn.functional as F
 
 from gsdit.camera.intrinsics import pixel_grid
 from gsdit.core.tracks import Tracks
-from gsdit.errors import InputError
+from gsdit.errors import InputError, MethodUnavailable
 from gsdit.tracking.baselines import _check_inputs
+from gsdit.tracking.cotracker.checkpoint import load_cotracker3
+from gsdit.tracking.cotracker.grid import cotracker_grid_tracks
 from gsdit.tracking.init import SparseGridTracks, lk_grid_tracks, nearest_dense
 from gsdit.tracking.model import D3DPT, FACTOR
+from gsdit.tracking.weights import load_weights, weight_paths
 
 __all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME", "INIT_SOURCES"]
 
@@ -66,8 +69,6 @@ def default_weights(name: str = DEFAULT_WEIGHTS_NAME) -> Path:
 
 @functools.lru_cache(maxsize=4)
 def _cached_model(path: str, device: str) -> D3DPT:
-    from gsdit.tracking.weights import load_weights
-
     return load_weights(path, device=device)
 
 
@@ -113,8 +114,6 @@ class D3DPTPredictor:
             raise InputError(f"init_stride must be >= 1, got {init_stride}")
         self.cotracker = None
         if init == "cotracker3":
-            from gsdit.tracking.cotracker import load_cotracker3
-
             if isinstance(init_weights, torch.nn.Module):  # an already loaded network
                 self.cotracker = init_weights.to(self.device).eval()
             else:
@@ -124,8 +123,6 @@ class D3DPTPredictor:
         """The sparse grid tracks of the initialisation (LK, or CoTracker3 under bf16 on CUDA)."""
         if self.cotracker is None:
             return lk_grid_tracks(frames, query_frame, stride=self.init_stride)
-        from gsdit.tracking.cotracker import cotracker_grid_tracks
-
         amp = self.device.type == "cuda" and self.dtype == torch.bfloat16
         return cotracker_grid_tracks(frames, query_frame, self.init_stride, self.cotracker, amp=amp)
 
@@ -133,11 +130,8 @@ class D3DPTPredictor:
     def from_pretrained(cls, path: str | os.PathLike | None = None, device=None, **kw) -> D3DPTPredictor:
         """Load ``path`` (``NAME``, ``NAME.safetensors`` or a folder; default: the shipped weights).
 
-        Without ``path`` and without shipped weights: :class:`~gsdit.tracking.api.MethodUnavailable`.
+        Without ``path`` and without shipped weights: :class:`~gsdit.errors.MethodUnavailable`.
         """
-        from gsdit.tracking.api import MethodUnavailable
-        from gsdit.tracking.weights import weight_paths
-
         dev = str(torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu")))
         p = default_weights() if path is None else Path(path)
         st, _ = weight_paths(p)

@@ -31,6 +31,7 @@ import numpy as np
 
 from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
+from gsdit.io.video import write_video
 
 __all__ = ["draw_tracks", "query_colors", "query_grid", "write_track_video"]
 
@@ -146,7 +147,5 @@ def write_track_video(
     **kw,  # stride, trail, radius of draw_tracks; crf of write_video
 ) -> Path:
     """Draw the tracks (:func:`draw_tracks`) and write them as an H.264 mp4, atomically."""
-    from gsdit.io.video import write_video
-
     crf = kw.pop("crf", 18)
     return write_video(path, draw_tracks(frames, tracks, **kw), fps, crf=crf)

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter
 
-from gsdit.errors import InputError
+from gsdit.errors import InputError, MethodUnavailable
 from gsdit.eval import compute_tapvid_metrics
 from gsdit.synth import make_scene, render_scene
 from gsdit.synth.groundtruth import dense_tracks, tapvid_arrays
-from gsdit.tracking import MethodUnavailable, Tracks, available_methods, track, track_queries
+from gsdit.tracking import Tracks, available_methods, track, track_queries
 from gsdit.tracking.baselines import sample_bilinear
 
 H, W = 64, 80
