@@ -7,8 +7,9 @@ points for the source path or any other cameras and times; ``scene_clip`` wraps 
 cached on disk) on first use.
 """
 
+from gsdit.synth.generator import make_scene
 from gsdit.synth.raycast import SceneRender, raycast, raycast_pixels, render_scene, scene_clip
-from gsdit.synth.scene import CameraPath, Scene, SceneObject, look_at, make_scene, rotvec_to_matrix
+from gsdit.synth.scene import CameraPath, Scene, SceneObject, look_at, rotvec_to_matrix
 
 __all__ = [
     "CameraPath",

@@ -73,9 +73,10 @@ from gsdit.core.seeds import TRAIN_BASE_SEED, check_train_seeds
 from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
+from gsdit.synth.generator import make_scene
 from gsdit.synth.groundtruth import dense_tracks, pixel_centres
 from gsdit.synth.raycast import render_scene
-from gsdit.synth.scene import Scene, make_scene
+from gsdit.synth.scene import Scene
 
 __all__ = [
     "DATASET_FORMAT",
