@@ -9,7 +9,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
-from gsdit.render import MAX_PIXELS, rasterize
+from gsdit.render import rasterize
 
 __all__ = ["RenderedVideo", "render_field", "source_times"]
 

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from gsdit.errors import InputError
-from gsdit.render.constants import BACKENDS, MAX_OPACITY, MAX_PIXELS, MAX_SCALE, TILE_SIZE
+from gsdit.render.constants import BACKENDS, MAX_OPACITY, MAX_PIXELS, MAX_SCALE
 
 __all__ = ["RenderOutput", "gsplat_available", "rasterize"]
 

@@ -21,7 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from gsdit.core.tracks import Tracks
-from gsdit.errors import InputError, MethodUnavailable
+from gsdit.errors import InputError
 from gsdit.tracking.baselines import DISTracker, InitTracker, sample_bilinear
 
 __all__ = [

@@ -51,6 +51,7 @@ DIS_PRESET = cv2.DISOPTICAL_FLOW_PRESET_MEDIUM
 """DIS preset of the ``dis`` baseline (MEDIUM: 3 px patches, finest scale 1; see OpenCV's DIS docs)."""
 FB_ALPHA = 0.01
 FB_BETA = 0.5  # px²
+_DIS_MIN_SIZE = 16  # frames smaller than this are padded for OpenCV's DIS (it refuses < 12 px)
 
 
 def sample_bilinear(
@@ -91,17 +92,28 @@ def sample_nearest(
 
 
 def _check_inputs(frames: np.ndarray, depth: np.ndarray | None, K: np.ndarray) -> tuple:
+    """frames uint8 [T,H,W,3] with T, H, W >= 1; depth None or [T,H,W]; K finite with fx, fy > 0."""
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
         raise InputError(f"frames must be uint8 [T,H,W,3], got {frames.dtype} {frames.shape}")
     T, H, W = frames.shape[:3]
+    if min(T, H, W) < 1:
+        raise InputError(f"frames must hold at least one frame of at least 1x1 pixels, got {frames.shape}")
     if depth is not None:
-        depth = np.asarray(depth, dtype=np.float32)
+        depth = np.asarray(depth)
+        if depth.dtype == object or not (np.issubdtype(depth.dtype, np.number) or depth.dtype == bool):
+            raise InputError(f"depth must be a numeric array, got dtype {depth.dtype}")
+        depth = depth.astype(np.float32)
         if depth.shape != (T, H, W):
             raise InputError(f"depth must be [T,H,W] = {(T, H, W)} like the frames, got {depth.shape}")
-    K = np.asarray(K, dtype=np.float64)
+    K = np.asarray(K)
+    if K.dtype == object or not np.issubdtype(K.dtype, np.number):
+        raise InputError(f"K must be a finite 3x3 matrix, got dtype {K.dtype}")
+    K = K.astype(np.float64)
     if K.shape != (3, 3) or not np.all(np.isfinite(K)):
         raise InputError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise InputError(f"K must have positive focal lengths, got fx={K[0, 0]:g}, fy={K[1, 1]:g}")
     return frames, depth, K
 
 
@@ -154,7 +166,12 @@ class DISTracker:
     def flow(self, a: int, b: int) -> np.ndarray:  # [H, W, 2] float32: frame a + flow ≈ frame b
         key = (a, b)
         if key not in self._flows:
-            self._flows[key] = self._dis.calc(self.grey[a], self.grey[b], None)
+            ga, gb = self.grey[a], self.grey[b]
+            H, W = ga.shape
+            ph, pw = max(0, _DIS_MIN_SIZE - H), max(0, _DIS_MIN_SIZE - W)
+            if ph or pw:  # OpenCV's DIS needs >= 12 px: pad small frames by edge replication, then crop
+                ga, gb = (cv2.copyMakeBorder(g, 0, ph, 0, pw, cv2.BORDER_REPLICATE) for g in (ga, gb))
+            self._flows[key] = np.ascontiguousarray(self._dis.calc(ga, gb, None)[:H, :W])
         return self._flows[key]
 
     def track(self, query_frame: int = 0) -> Tracks:

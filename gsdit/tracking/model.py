@@ -33,6 +33,7 @@ Positions: the public tensors use continuous pixels (centre of pixel (i, j) at (
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import torch
@@ -40,9 +41,11 @@ import torch.nn.functional as F
 from torch import nn
 
 from gsdit.core.depth import valid_depth
+from gsdit.errors import InputError
 from gsdit.tracking.corr import CorrPyramid
 from gsdit.tracking.depth_branch import DepthBranch, LogDepthPyramid
 from gsdit.tracking.encoder import Encoder
+from gsdit.tracking.options import check_number
 from gsdit.tracking.update import ConvGRU, Head, MotionEncoder, convex_upsample
 
 __all__ = ["D3DPTConfig", "D3DPT", "VARIANTS", "DEPTH_INITS", "read_nearest"]
@@ -69,11 +72,23 @@ class D3DPTConfig:
     depth_init: str = "target"  # "target": D_t read at the track; "reference": the paper's D_q(x_q)
 
     def __post_init__(self) -> None:
+        """Every value of the right type and range; :class:`InputError` (a ValueError) names the key."""
         if self.variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+            raise InputError(f"D3D-PT config variant must be one of {VARIANTS}, got {self.variant!r}")
         if self.depth_init not in DEPTH_INITS:
-            raise ValueError(f"depth_init must be one of {DEPTH_INITS}, got {self.depth_init!r}")
-        self.widths = tuple(int(w) for w in self.widths)
+            raise InputError(
+                f"D3D-PT config depth_init must be one of {DEPTH_INITS}, got {self.depth_init!r}"
+            )
+        for name in ("feature_dim", "context_dim", "hidden_dim", "motion_dim", "corr_levels", "depth_levels"):
+            setattr(self, name, check_number("D3D-PT config", name, getattr(self, name), True, 1))
+        for name in ("corr_radius", "depth_radius"):
+            setattr(self, name, check_number("D3D-PT config", name, getattr(self, name), True, 0))
+        self.iters = check_number("D3D-PT config", "iters", self.iters, True, 1)
+        self.vis_init = check_number("D3D-PT config", "vis_init", self.vis_init, False, -math.inf)
+        w = self.widths
+        if not isinstance(w, list | tuple) or len(w) != 3:
+            raise InputError(f"D3D-PT config widths must be three positive integers, got {w!r}")
+        self.widths = tuple(check_number("D3D-PT config", "widths", v, True, 1) for v in w)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -83,7 +98,7 @@ class D3DPTConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
-            raise ValueError(f"unknown D3D-PT config keys: {', '.join(sorted(unknown))}")
+            raise InputError(f"unknown D3D-PT config keys: {', '.join(sorted(unknown))}")
         return cls(**d)
 
 

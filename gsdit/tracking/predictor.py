@@ -36,6 +36,7 @@ from gsdit.tracking.cotracker.checkpoint import load_cotracker3
 from gsdit.tracking.cotracker.grid import cotracker_grid_tracks
 from gsdit.tracking.init import SparseGridTracks, lk_grid_tracks, nearest_dense
 from gsdit.tracking.model import D3DPT, FACTOR
+from gsdit.tracking.options import check_number
 from gsdit.tracking.weights import load_weights, weight_paths
 
 __all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME", "INIT_SOURCES"]
@@ -101,7 +102,7 @@ class D3DPTPredictor:
         self.batch_size = int(batch_size or (8 if cuda else 2))
         if self.batch_size < 1:
             raise InputError(f"batch_size must be >= 1, got {batch_size}")
-        self.iters = iters
+        self.iters = None if iters is None else check_number("D3D-PT option", "iters", iters, True, 1)
         if init not in INIT_SOURCES:
             raise InputError(f"init must be one of {', '.join(INIT_SOURCES)}, got {init!r}")
         if (init == "cotracker3") != (init_weights is not None):

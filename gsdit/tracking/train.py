@@ -1,6 +1,6 @@
 """Training D3D-PT (and its RGBD-RAFT ablation) with accelerate: this CPU or many GPUs (DDP), unchanged.
 
-    gsdit train tracker --config cpu-small --data /work/data/gsdit-synth-train --out runs/d3dpt
+    gsdit train tracker --config cpu-small --data data/gsdit-synth-train --out runs/d3dpt
     accelerate launch --multi_gpu --num_processes 8 -m gsdit.tracking.train \
         --config paper --data DATA --out RUN
 
@@ -26,10 +26,15 @@ scale of a depth it is given). Run folder::
     RUN/train_log.csv                       step, loss, flow/vis/depth terms, EPE (means over the
                                             log_every steps up to ``step``), lr, elapsed_s
     RUN/loss_curve.png
-    RUN/final.safetensors, RUN/final.json   the trained network (load with gsdit.tracking.load_weights)
+    RUN/final.safetensors, RUN/final.json   the trained network (load with
+                                            gsdit.tracking.weights.load_weights)
 
-A run resumes from its newest checkpoint when started again with the same ``--out`` (model, optimiser,
-schedule and data position; the data order is a function of (seed, epoch)).
+A run resumes from its newest intact checkpoint when started again with the same ``--out`` (model,
+optimiser, schedule and data position; the data order is a function of (seed, epoch)); an unreadable newer
+checkpoint is set aside with a warning (:mod:`gsdit.tracking.checkpoints`). The options are checked
+(:meth:`TrainConfig.__post_init__`) before anything is written. ``data`` defaults to the relative folder
+``data/gsdit-synth-train`` (of the working directory), where ``gsdit synth dataset --out`` is usually
+pointed.
 """
 
 from __future__ import annotations
@@ -40,7 +45,6 @@ import dataclasses
 import json
 import logging
 import math
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,9 +55,15 @@ import torch.nn.functional as F
 
 from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
+from gsdit.tracking.checkpoints import load_latest_checkpoint, save_checkpoint
+from gsdit.tracking.dataset import SynthTrackingDataset, crop_tracks
+from gsdit.tracking.init import dense_init
 from gsdit.tracking.model import D3DPT, D3DPTConfig
+from gsdit.tracking.options import check_number
+from gsdit.tracking.weights import save_weights
 from gsdit.utils.curves import plot_curves
 from gsdit.utils.overrides import parse_overrides
+from gsdit.utils.progress import make_progress
 
 __all__ = [
     "TrainConfig",
@@ -71,7 +81,7 @@ logger = logging.getLogger(__name__)
 @dataclass
 class TrainConfig:
     variant: str = "d3dpt"
-    data: str = "/work/data/gsdit-synth-train"
+    data: str = "data/gsdit-synth-train"  # relative to the working directory
     out: str = "runs/d3dpt"
     crop: tuple[int, int] = (256, 256)  # the dataset's crop (its frames are 256×256)
     crop_sizes: tuple[int, ...] = (128, 192, 256)  # multi-scale: each sample is re-cropped to one of these
@@ -97,6 +107,7 @@ class TrainConfig:
     model: dict = field(default_factory=dict)  # D3DPTConfig overrides
 
     def __post_init__(self) -> None:
+        self._check_values()
         self.crop = (int(self.crop[0]), int(self.crop[1]))
         if self.crop[0] % 8 or self.crop[1] % 8:
             raise InputError(f"crop must be a multiple of 8, got {self.crop}")
@@ -107,8 +118,45 @@ class TrainConfig:
         if len(self.crop_sizes) > 1 and self.sequences_per_batch != 1:
             raise InputError("several crop_sizes need sequences_per_batch=1 (a batch shares one size)")
 
+        self.model_config()  # a bad model override fails here, before the run folder is touched
+
+    def _check_values(self) -> None:
+        """Every scalar option of the right type and range: InputError naming the option otherwise."""
+        if self.variant not in VARIANTS:
+            raise InputError(f"{_WHAT} variant must be one of {', '.join(VARIANTS)}")
+        for name in ("data", "out"):
+            if not isinstance(getattr(self, name), str | Path) or not str(getattr(self, name)):
+                raise InputError(f"{_WHAT} {name} must be a non-empty path")
+        if not isinstance(self.model, dict):
+            raise InputError(f"{_WHAT} model must be an object, got {self.model!r}")
+        for name, (integer, lo, hi, lo_open) in _RANGES.items():
+            setattr(self, name, check_number(_WHAT, name, getattr(self, name), integer, lo, hi, lo_open))
+        for name in ("crop", "crop_sizes"):
+            v = getattr(self, name)
+            if not isinstance(v, list | tuple) or not all(isinstance(c, int) and c > 0 for c in v):
+                raise InputError(f"{_WHAT} {name} must be a list of positive integers, got {v!r}")
+        if len(self.crop) != 2:
+            raise InputError(f"{_WHAT} crop must be [height, width], got {self.crop!r}")
+
     def model_config(self) -> D3DPTConfig:
-        return D3DPTConfig(**{"variant": self.variant, "iters": self.iters, **self.model})
+        try:
+            return D3DPTConfig(**{"variant": self.variant, "iters": self.iters, **self.model})
+        except (TypeError, ValueError) as e:
+            raise InputError(f"{_WHAT} model: {e}") from None
+
+
+VARIANTS = ("d3dpt", "rgbd_raft")
+_WHAT = "tracker training option"
+# option: (integer, lower bound, upper bound or None, lower bound excluded)
+_RANGES: dict[str, tuple[bool, float, float | None, bool]] = {
+    **{k: (True, 1, None, False) for k in ("sequences_per_batch", "targets", "steps", "iters")},
+    **{k: (True, 1, None, False) for k in ("init_stride", "save_every", "log_every")},
+    **{k: (True, 0, None, False) for k in ("num_workers", "threads", "seed")},
+    **{k: (False, 0.0, None, True) for k in ("lr", "grad_clip", "max_flow_error")},
+    **{k: (False, 0.0, None, False) for k in ("weight_decay", "occluded_weight", "vis_weight")},
+    "depth_weight": (False, 0.0, None, False),
+    **{k: (False, 0.0, 1.0, True) for k in ("pct_start", "gamma")},
+}
 
 
 PRESETS: dict[str, dict] = {
@@ -148,8 +196,6 @@ class PairDataset(torch.utils.data.Dataset):
     """Reference + ``targets`` target frames of each augmented sequence, with LK initial tracks."""
 
     def __init__(self, cfg: TrainConfig) -> None:
-        from gsdit.tracking.dataset import SynthTrackingDataset
-
         self.base = SynthTrackingDataset(cfg.data, crop=cfg.crop, augment=True, seed=cfg.seed)
         self.targets, self.stride, self.seed = cfg.targets, cfg.init_stride, cfg.seed
         self.crop_sizes = cfg.crop_sizes
@@ -161,9 +207,6 @@ class PairDataset(torch.utils.data.Dataset):
         return len(self.base)
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
-        from gsdit.tracking.dataset import crop_tracks
-        from gsdit.tracking.init import dense_init
-
         it = self.base[index]
         T = it["frames"].shape[0]
         q = int(it["query_frame"])
@@ -261,27 +304,6 @@ class _Step(torch.nn.Module):
 _FIELDS = ["step", "loss", "flow", "vis", "depth", "epe_vis", "vis_acc", "lr", "elapsed_s"]
 
 
-def _latest_checkpoint(out: Path) -> Path | None:
-    ckpts = sorted((out / "checkpoints").glob("step-*[0-9]"))
-    return ckpts[-1] if ckpts else None
-
-
-def _save_checkpoint(out: Path, net: D3DPT, opt, sched, step: int, elapsed: float) -> None:
-    from safetensors.torch import save_file
-
-    from gsdit.io.atomic import atomic_dir
-
-    with atomic_dir(out / "checkpoints" / f"step-{step:07d}") as tmp:
-        save_file(
-            {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()},
-            str(tmp / "model.safetensors"),
-        )
-        torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict()}, tmp / "optimizer.pt")
-        (tmp / "state.json").write_text(json.dumps({"step": step, "elapsed_s": elapsed}) + "\n")
-    for old in sorted((out / "checkpoints").glob("step-*[0-9]"))[:-2]:  # keep the last two
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def _batches(ds: PairDataset, cfg: TrainConfig, start_step: int, process: int, world: int):
     """Batches from global step ``start_step`` on; epoch e visits a (seed, e) permutation of the data."""
     per_step = cfg.sequences_per_batch * world
@@ -326,23 +348,24 @@ def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
     """Train (or resume) the run ``cfg.out``; returns the run folder."""
     from accelerate import Accelerator
 
-    from gsdit.tracking.weights import save_weights
-
     accelerator = Accelerator(cpu=not torch.cuda.is_available())
     if cfg.threads and accelerator.device.type == "cpu":
         torch.set_num_threads(cfg.threads)
     out = Path(cfg.out)
     ds = PairDataset(cfg)
-    if accelerator.is_main_process:
-        out.mkdir(parents=True, exist_ok=True)
-        saved = out / "config.json"
-        doc = dataclasses.asdict(cfg)
-        runtime = ("num_workers", "threads", "save_every", "log_every")  # may change between resumes
-        same = {k: v for k, v in json.loads(json.dumps(doc)).items() if k not in runtime}
+    # 1. Everything that can refuse the run, before anything is written to the run folder.
+    saved = out / "config.json"
+    doc = dataclasses.asdict(cfg)
+    runtime = ("num_workers", "threads", "save_every", "log_every")  # may change between resumes
+    same = {k: v for k, v in json.loads(json.dumps(doc)).items() if k not in runtime}
+    try:
         old = json.loads(saved.read_text()) if saved.is_file() else None
-        if old is not None and {k: v for k, v in old.items() if k not in runtime} != same:
-            raise InputError(f"{out} holds a run with another config; use a new --out or the same options")
-        saved.write_text(json.dumps(doc, indent=2) + "\n")
+    except (OSError, ValueError) as e:
+        raise InputError(f"{saved}: not a readable run config ({type(e).__name__})") from None
+    if not (old is None or isinstance(old, dict)) or (
+        old is not None and {k: v for k, v in old.items() if k not in runtime} != same
+    ):
+        raise InputError(f"{out} holds a run with another config; use a new --out or the same options")
     torch.manual_seed(cfg.seed)
     net = D3DPT(cfg.model_config())
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, eps=1e-8)
@@ -354,18 +377,13 @@ def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
         cycle_momentum=False,
         anneal_strategy="linear",
     )
-    start, elapsed0 = 0, 0.0
-    ckpt = _latest_checkpoint(out)
-    if ckpt is not None:
-        from safetensors.torch import load_file
-
-        net.load_state_dict(load_file(str(ckpt / "model.safetensors")), strict=True)
-        st = torch.load(ckpt / "optimizer.pt", weights_only=True)
-        opt.load_state_dict(st["optimizer"])
-        sched.load_state_dict(st["scheduler"])
-        state = json.loads((ckpt / "state.json").read_text())
-        start, elapsed0 = int(state["step"]), float(state["elapsed_s"])
+    start, elapsed0 = load_latest_checkpoint(out, net, opt, sched, set_aside=accelerator.is_main_process)
+    if start:
         logger.info("resuming %s at step %d", out, start)
+    # 2. The run folder.
+    if accelerator.is_main_process:
+        out.mkdir(parents=True, exist_ok=True)
+        saved.write_text(json.dumps(doc, indent=2) + "\n")
     step_module, opt = accelerator.prepare(_Step(net), opt)
     log_path = out / "train_log.csv"
     if accelerator.is_main_process and (start == 0 or not log_path.is_file()):
@@ -378,7 +396,6 @@ def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
             w = csv.DictWriter(f, _FIELDS)
             w.writeheader()
             w.writerows(rows)
-    from gsdit.utils.progress import make_progress
 
     t0 = time.perf_counter() - elapsed0
     step = start
@@ -417,7 +434,7 @@ def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
                 with open(log_path, "a", newline="") as f:
                     csv.DictWriter(f, _FIELDS).writerow({k: row[k] for k in _FIELDS})
             if accelerator.is_main_process and (step % cfg.save_every == 0 or step == cfg.steps):
-                _save_checkpoint(
+                save_checkpoint(
                     out, accelerator.unwrap_model(step_module).net, opt, sched, step, time.perf_counter() - t0
                 )
                 plot_loss_curve(log_path, out / "loss_curve.png", f"{cfg.variant} training ({cfg.data})")
@@ -435,7 +452,7 @@ def train_tracker(cfg: TrainConfig, progress: bool = True) -> Path:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--config", default="cpu-small", help=f"preset: {', '.join(PRESETS)}")
-    p.add_argument("--data", help="training set folder (gsdit synth dataset)")
+    p.add_argument("--data", help="training set folder (gsdit synth dataset; default data/gsdit-synth-train)")
     p.add_argument("--out", help="run folder (resumed when it exists)")
     p.add_argument("--variant", choices=["d3dpt", "rgbd_raft"])
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an option")

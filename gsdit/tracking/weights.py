@@ -1,7 +1,8 @@
 """D3D-PT weight files: ``NAME.safetensors`` (float32 tensors) beside ``NAME.json`` (the network config).
 
-Loading is strict: every key of the network must be in the file with the same shape, and the file may
-hold no other key; a mismatch raises :class:`InputError` naming the first offending keys. Only
+Loading is strict: every key of the network must be in the file with the same shape, the file may hold
+no other key, every tensor must be finite and every config value valid (:class:`D3DPTConfig`); a
+mismatch raises :class:`InputError` naming the file and the first offending key. Only
 safetensors are read (no pickle), so untrusted weight files cannot run code.
 """
 
@@ -85,5 +86,10 @@ def load_weights(path: str | os.PathLike, device: str | torch.device = "cpu") ->
             raise InputError(
                 f"{st}: {k} has shape {tuple(tensors[k].shape)}, the network needs {tuple(v.shape)}"
             )
+    bad = next(
+        (k for k, v in tensors.items() if v.is_floating_point() and not bool(v.isfinite().all())), None
+    )
+    if bad is not None:
+        raise InputError(f"{st}: tensor {bad} holds non-finite values (NaN or inf); the weights are corrupt")
     model.load_state_dict(tensors, strict=True)
     return model.to(device).eval()

@@ -297,4 +297,3 @@ class UpdateFormer(nn.Module):
                 j += 1
         tokens = tokens[:, :N]
         return torch.cat([self.flow_head(tokens), self.vis_conf_head(tokens)], dim=-1)
-

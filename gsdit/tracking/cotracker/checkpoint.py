@@ -99,4 +99,3 @@ def load_cotracker3(
     dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
     logger.info("loaded CoTracker3 %s (window %d) from %s", variant, config.window_len, p)
     return model.to(dev).eval()
-

@@ -222,4 +222,3 @@ class CoTracker3Online(_CoTracker3):
             vis_out[:, ind : ind + n] = v[:, :n]
             conf_out[:, ind : ind + n] = k[:, :n]
         return xy_out, torch.sigmoid(vis_out), torch.sigmoid(conf_out)
-
