@@ -19,7 +19,7 @@ from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
 
-__all__ = ["from_depth", "from_tracks", "from_reference_frame", "DEFAULT_SCALE_PX"]
+__all__ = ["from_depth", "from_tracks", "from_reference_frame", "check_field_params", "DEFAULT_SCALE_PX"]
 
 DEFAULT_SCALE_PX = 0.6
 
@@ -28,9 +28,35 @@ def _valid(depth: np.ndarray) -> np.ndarray:
     return valid_depth(depth)
 
 
-def _check_frames(frames: np.ndarray, depth: np.ndarray) -> None:
+def check_field_params(scale_px: float, opacity: float) -> tuple[float, float]:
+    """(scale_px, opacity) as floats when scale_px is finite and > 0 and opacity is in (0, 1].
+
+    Every builder calls this first; a CLI may call it before any heavy work (``--scale-px``,
+    ``--opacity``). :class:`InputError` names the bad one otherwise.
+    """
+    try:
+        s, o = float(scale_px), float(opacity)
+    except (TypeError, ValueError):
+        raise InputError(f"scale_px and opacity must be numbers, got {scale_px!r}, {opacity!r}") from None
+    if not (np.isfinite(s) and s > 0):
+        raise InputError(f"scale_px must be a finite number > 0, got {scale_px}")
+    if not (np.isfinite(o) and 0 < o <= 1):
+        raise InputError(f"opacity must be a number in (0, 1], got {opacity}")
+    return s, o
+
+
+def _check_K(K: np.ndarray, name: str = "K") -> np.ndarray:
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise InputError(f"{name} must be a finite 3x3 matrix with positive focal lengths")
+    return K
+
+
+def _check_frames(frames: np.ndarray, depth: np.ndarray | None) -> None:
     if frames.ndim != 4 or frames.shape[-1] != 3:
         raise InputError(f"frames must be [T,H,W,3], got {frames.shape}")
+    if depth is None:
+        return
     if depth.shape != frames.shape[:3]:
         raise InputError(f"depth has shape {depth.shape}, the frames are {frames.shape[:3]}")
 
@@ -42,8 +68,6 @@ def _colors(frames: np.ndarray) -> np.ndarray:
 
 
 def _scales(z: np.ndarray, K: np.ndarray, scale_px: float) -> np.ndarray:
-    if not scale_px > 0:
-        raise InputError(f"scale_px must be positive, got {scale_px}")
     f = 0.5 * (K[0, 0] + K[1, 1])
     return (scale_px * z / f).astype(np.float32)
 
@@ -60,7 +84,10 @@ def from_depth(
     Gaussian n is pixel n at every time (its colour changes with the frame); pixels without depth are
     not alive. Its scale uses the pixel's median valid depth over time, so that it is constant.
     """
+    scale_px, opacity = check_field_params(scale_px, opacity)
+    frames = np.asarray(frames)
     depth = np.asarray(depth, dtype=np.float32)
+    K = _check_K(K)
     _check_frames(frames, depth)
     T, H, W = depth.shape
     valid = _valid(depth)
@@ -95,9 +122,24 @@ def from_tracks(
     Occluded track points are kept by default: they are hidden behind the occluder from the source
     camera, and a new camera that looks behind the occluder sees them (that is what tracks add over
     per-frame depth). ``keep_occluded=False`` renders only what the source camera saw at each time.
-    Points without a finite positive depth are never alive.
+    Points with depth 0 (no measurement) are never alive; tracks whose ``xy`` or ``depth`` hold
+    non-finite values, or negative depths, are refused (a corrupt ``tracks.npz``), as are tracks without
+    a single point of positive depth (the field would render nothing).
     """
+    scale_px, opacity = check_field_params(scale_px, opacity)
+    frames = np.asarray(frames)
+    _check_frames(frames, None)
     T, H, W = tracks.shape
+    n_bad = int(np.count_nonzero(~np.isfinite(tracks.xy).all(-1)))
+    if n_bad:
+        raise InputError(f"tracks xy holds non-finite positions at {n_bad} points (a corrupt tracks.npz?)")
+    n_bad = int(np.count_nonzero(~np.isfinite(tracks.depth) | (tracks.depth < 0)))
+    if n_bad:
+        raise InputError(
+            f"tracks depth holds negative or non-finite values at {n_bad} points (a corrupt tracks.npz?)"
+        )
+    if not np.any(tracks.depth > 0):
+        raise InputError("tracks depth has no positive value: the field would be empty")
     if frames.shape[:3] != (T, H, W) and frames.shape[1:3] != (H, W):
         raise InputError(f"tracks are {T}x{H}x{W}, the frames are {frames.shape[:3]}")
     q = tracks.query_frame
@@ -105,8 +147,10 @@ def from_tracks(
         if tracks.K is None:
             raise InputError("tracks carry no intrinsics: pass K")
         Ks = tracks.K if tracks.K.ndim == 3 else np.broadcast_to(tracks.K, (T, 3, 3))
+        for Kt in Ks:
+            _check_K(Kt, "tracks K")
     else:
-        Ks = np.broadcast_to(np.asarray(K, dtype=np.float64), (T, 3, 3))
+        Ks = np.broadcast_to(_check_K(K), (T, 3, 3))
     valid = _valid(tracks.depth) & np.all(np.isfinite(tracks.xy), axis=-1)
     if not keep_occluded:
         valid &= tracks.visible
@@ -142,6 +186,10 @@ def from_reference_frame(
     real camera of frame k is a novel-view synthesis of frame ``reference`` that frame k's image checks.
     The field is a track field (Gaussian n is the same world point at every time).
     """
+    scale_px, opacity = check_field_params(scale_px, opacity)
+    frames = np.asarray(frames)
+    _check_frames(frames, None)
+    K = _check_K(K)
     T, H, W = frames.shape[:3]
     if not 0 <= reference < T:
         raise InputError(f"reference frame {reference} outside 0..{T - 1}")
@@ -158,6 +206,8 @@ def from_reference_frame(
         c2w = np.asarray(c2w, dtype=np.float64)
         if c2w.shape != (T, 4, 4):
             raise InputError(f"c2w must be [{T},4,4], got {c2w.shape}")
+        if not np.all(np.isfinite(c2w)) or np.any(np.abs(np.linalg.det(c2w[:, :3, :3])) < 1e-9):
+            raise InputError("c2w must hold finite, invertible camera-to-world poses")
         rel = np.linalg.inv(c2w) @ c2w[reference]  # camera-ref → camera-t
     positions = np.einsum("tij,nj->tni", rel[:, :3, :3], X_ref) + rel[:, None, :3, 3]
     return PseudoGaussianField(

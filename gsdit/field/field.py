@@ -76,6 +76,23 @@ class PseudoGaussianField:
             self.alive = np.asarray(self.alive, dtype=bool)
             if self.alive.shape != (T, N):
                 raise InputError(f"field alive must be [{T},{N}], got {self.alive.shape}")
+        self._check_values()
+
+    def _check_values(self) -> None:
+        """Finite positions, colours in [0, 1], finite scales >= 0, opacities in [0, 1], a usable K."""
+        for name, lo, hi in (("positions", None, None), ("colors", 0.0, 1.0), ("scales", 0.0, None)):
+            a = getattr(self, name)
+            if not np.all(np.isfinite(a)):
+                raise InputError(f"field {name} hold non-finite values ({np.count_nonzero(~np.isfinite(a))})")
+            if a.size and ((lo is not None and a.min() < lo) or (hi is not None and a.max() > hi)):
+                raise InputError(f"field {name} must lie in [{lo:g}, {hi if hi is not None else 'inf'}]")
+        o = self.opacities
+        if not np.all(np.isfinite(o)) or (o.size and (o.min() < 0 or o.max() > 1)):
+            raise InputError("field opacities must be finite and within [0, 1]")
+        if not np.all(np.isfinite(self.K)) or not (self.K[0, 0] > 0 and self.K[1, 1] > 0):
+            raise InputError("field K must be finite with positive focal lengths")
+        if min(self.image_size) < 1:
+            raise InputError(f"field image_size must be positive, got {self.image_size}")
 
     @property
     def num_frames(self) -> int:
@@ -133,17 +150,29 @@ def save_field(field: PseudoGaussianField, path: str | os.PathLike, compress: bo
         (np.savez_compressed if compress else np.savez)(tmp, **arrays)
 
 
+def _image_size(a: np.ndarray, path) -> tuple[int, int]:
+    if a.shape != (2,) or not np.issubdtype(a.dtype, np.integer):
+        raise InputError(f"{path}: field image_size must be two integers (H, W), got {a.dtype} {a.shape}")
+    return int(a[0]), int(a[1])
+
+
 def load_field(path: str | os.PathLike) -> PseudoGaussianField:
-    """Read ``field.npz``; a missing key or a wrong shape raises :class:`InputError`."""
+    """Read ``field.npz`` (no pickles); a missing key, a wrong shape or a non-finite value raises
+    :class:`InputError` naming the file."""
     required = {"positions", "colors", "scales", "opacities", "K", "image_size", "source"}
     z = read_npz(path, required, "field.npz")
-    return PseudoGaussianField(
-        positions=z["positions"],
-        colors=z["colors"],
-        scales=z["scales"],
-        opacities=z["opacities"],
-        K=z["K"],
-        image_size=tuple(int(v) for v in z["image_size"]),
-        source=str(z["source"]),
-        alive=z.get("alive"),
-    )
+    try:
+        return PseudoGaussianField(
+            positions=z["positions"],
+            colors=z["colors"],
+            scales=z["scales"],
+            opacities=z["opacities"],
+            K=z["K"],
+            image_size=_image_size(z["image_size"], path),
+            source=str(z["source"]),
+            alive=z.get("alive"),
+        )
+    except InputError as e:
+        raise InputError(e if str(e).startswith(f"{path}: ") else f"{path}: {e}") from None
+    except (TypeError, ValueError) as e:  # e.g. arrays of strings
+        raise InputError(f"{path}: not a field.npz file ({e})") from None

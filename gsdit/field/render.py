@@ -9,7 +9,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
-from gsdit.render import rasterize
+from gsdit.render import MAX_PIXELS, rasterize
 
 __all__ = ["RenderedVideo", "render_field", "source_times"]
 
@@ -57,6 +57,8 @@ def render_field(
     """
     H, W = field.image_size
     H, W = height or H, width or W
+    if H * W > MAX_PIXELS:  # before the [T, H, W, 3] outputs are allocated
+        raise InputError(f"render size {W}x{H} exceeds the rasterizer's limit of {MAX_PIXELS} pixels")
     times = source_times(trajectory, field.num_frames)
     cams = trajectory.camera_from_source(src_c2w)  # [T_out, 4, 4]
     Ks = trajectory.intrinsics(field.K)  # [T_out, 3, 3]
