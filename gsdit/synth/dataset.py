@@ -14,7 +14,7 @@ the same files.
 The project's training set is rebuilt, deterministically, by (≈4 MB per sequence; resumable — run the
 same command again after an interruption)::
 
-    gsdit synth dataset --out /work/data/gsdit-synth-train --num 1000 --frames 24 --size 256
+    gsdit synth dataset --out data/gsdit-synth-train --num 1000 --frames 24 --size 256
 
 (base seed 1,000,000, two worker processes; ``--num 2000`` extends it with sequences 1000..1999.)
 Arrays are identical between runs and machines with the same numpy/numba; only the zip metadata of the
