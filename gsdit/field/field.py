@@ -9,8 +9,8 @@ Layout (and the ``field.npz`` file format of DESIGN.md): T frames, N Gaussians,
 
     positions  [T, N, 3] float32   centre of Gaussian n in camera-t coordinates (OpenCV axes)
     colors     [N, 3] or [T, N, 3] float32 in [0, 1]
-    scales     [N] or [N, 3]       float32 standard deviations in metres, constant over time
-    opacities  [N]                 float32
+    scales     [N] or [N, 3]       float32 standard deviations in metres (> 0), constant over time
+    opacities  [N]                 float32 in (0, 1]
     K          [3, 3]              intrinsics of the source camera
     image_size (H, W)              source resolution
     source     "depth" | "tracks"  how the positions were obtained
@@ -79,16 +79,17 @@ class PseudoGaussianField:
         self._check_values()
 
     def _check_values(self) -> None:
-        """Finite positions, colours in [0, 1], finite scales >= 0, opacities in [0, 1], a usable K."""
-        for name, lo, hi in (("positions", None, None), ("colors", 0.0, 1.0), ("scales", 0.0, None)):
+        """Finite positions, colours in [0, 1], finite scales > 0, opacities in (0, 1], a usable K."""
+        for name in ("positions", "colors", "scales", "opacities"):
             a = getattr(self, name)
             if not np.all(np.isfinite(a)):
                 raise InputError(f"field {name} hold non-finite values ({np.count_nonzero(~np.isfinite(a))})")
-            if a.size and ((lo is not None and a.min() < lo) or (hi is not None and a.max() > hi)):
-                raise InputError(f"field {name} must lie in [{lo:g}, {hi if hi is not None else 'inf'}]")
-        o = self.opacities
-        if not np.all(np.isfinite(o)) or (o.size and (o.min() < 0 or o.max() > 1)):
-            raise InputError("field opacities must be finite and within [0, 1]")
+        if self.colors.size and (self.colors.min() < 0 or self.colors.max() > 1):
+            raise InputError("field colors must lie in [0, 1]")
+        if self.scales.size and self.scales.min() <= 0:
+            raise InputError("field scales must be > 0")
+        if self.opacities.size and (self.opacities.min() <= 0 or self.opacities.max() > 1):
+            raise InputError("field opacities must lie in (0, 1]")
         if not np.all(np.isfinite(self.K)) or not (self.K[0, 0] > 0 and self.K[1, 1] > 0):
             raise InputError("field K must be finite with positive focal lengths")
         if min(self.image_size) < 1:

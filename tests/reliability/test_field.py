@@ -208,10 +208,19 @@ def test_fieldnpz_non_finite_values(tmp_path, key):
         load_field(tmp_path / "field.npz")
 
 
-def test_fieldnpz_opacity_out_of_range(tmp_path):
-    """field.npz with opacities of 5 (defect before: loaded)."""
-    _write_field(tmp_path / "field.npz", opacities=np.full(H * W, 5.0, np.float32))
+@pytest.mark.parametrize("value", [5.0, 0.0, -1.0])
+def test_fieldnpz_opacity_out_of_range(tmp_path, value):
+    """field.npz with opacities outside (0, 1] (defect before: loaded, drawn black or not at all)."""
+    _write_field(tmp_path / "field.npz", opacities=np.full(H * W, value, np.float32))
     with pytest.raises(InputError, match="opacities"):
+        load_field(tmp_path / "field.npz")
+
+
+@pytest.mark.parametrize("value", [0.0, -0.01])
+def test_fieldnpz_non_positive_scales(tmp_path, value):
+    """field.npz with scales <= 0 (defect before: loaded)."""
+    _write_field(tmp_path / "field.npz", scales=np.full(H * W, value, np.float32))
+    with pytest.raises(InputError, match="scales"):
         load_field(tmp_path / "field.npz")
 
 
