@@ -14,7 +14,7 @@ the same files.
 The project's training set is rebuilt, deterministically, by (≈4 MB per sequence; resumable — run the
 same command again after an interruption)::
 
-    gsdit synth dataset --out /work/data/gsdit-synth-train --num 1000 --frames 24 --size 256
+    gsdit synth dataset --out data/gsdit-synth-train --num 1000 --frames 24 --size 256
 
 (base seed 1,000,000, two worker processes; ``--num 2000`` extends it with sequences 1000..1999.)
 Arrays are identical between runs and machines with the same numpy/numba; only the zip metadata of the
@@ -73,8 +73,10 @@ from gsdit.core.seeds import TRAIN_BASE_SEED, check_train_seeds
 from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
+from gsdit.synth.generator import make_scene
 from gsdit.synth.groundtruth import dense_tracks, pixel_centres
-from gsdit.synth.scene import Scene, make_scene
+from gsdit.synth.raycast import render_scene
+from gsdit.synth.scene import Scene
 
 __all__ = [
     "DATASET_FORMAT",
@@ -179,8 +181,6 @@ def _f16_bits(a: np.ndarray) -> np.ndarray:  # float -> int16 float16 bit patter
 
 def make_sequence(seed: int, frames: int = 24, height: int = 256, width: int = 256) -> dict[str, np.ndarray]:
     """Render sequence ``seed`` and its exact dense tracks; returns the encoded arrays of ``seq-*.npz``."""
-    from gsdit.synth.raycast import render_scene
-
     scene, q = sequence_scene(seed, frames, height, width)
     render = render_scene(scene)
     tracks = dense_tracks(scene, q)
