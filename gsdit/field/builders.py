@@ -28,20 +28,24 @@ def _valid(depth: np.ndarray) -> np.ndarray:
     return valid_depth(depth)
 
 
-def check_field_params(scale_px: float, opacity: float) -> tuple[float, float]:
+def check_field_params(
+    scale_px: float, opacity: float, names: tuple[str, str] = ("scale_px", "opacity")
+) -> tuple[float, float]:
     """(scale_px, opacity) as floats when scale_px is finite and > 0 and opacity is in (0, 1].
 
-    Every builder calls this first; a CLI may call it before any heavy work (``--scale-px``,
-    ``--opacity``). :class:`InputError` names the bad one otherwise.
+    Every builder calls this first; a CLI calls it before any heavy work with its flags as ``names``
+    (``("--scale-px", "--opacity")``). :class:`InputError` names the bad one otherwise.
     """
     try:
         s, o = float(scale_px), float(opacity)
     except (TypeError, ValueError):
-        raise InputError(f"scale_px and opacity must be numbers, got {scale_px!r}, {opacity!r}") from None
+        raise InputError(
+            f"{names[0]} and {names[1]} must be numbers, got {scale_px!r}, {opacity!r}"
+        ) from None
     if not (np.isfinite(s) and s > 0):
-        raise InputError(f"scale_px must be a finite number > 0, got {scale_px}")
+        raise InputError(f"{names[0]} must be a finite number > 0, got {scale_px}")
     if not (np.isfinite(o) and 0 < o <= 1):
-        raise InputError(f"opacity must be a number in (0, 1], got {opacity}")
+        raise InputError(f"{names[1]} must be a number in (0, 1], got {opacity}")
     return s, o
 
 

@@ -16,6 +16,7 @@ from gsdit.field import (
     from_reference_frame,
     from_tracks,
 )
+from gsdit.field.builders import check_field_params
 from gsdit.field.edit import parse_axis, parse_vector
 from gsdit.io.clip import Clip
 from gsdit.io.tracks import load_tracks
@@ -35,10 +36,7 @@ class PreparedEdit:
 
 def check_field_options(opts: FieldOptions) -> None:
     """Everything about the field options that needs no file (fails before any work)."""
-    if not (np.isfinite(opts.opacity) and 0 < opts.opacity <= 1):
-        raise InputError(f"--opacity must be in (0, 1], got {opts.opacity}")
-    if not (np.isfinite(opts.scale_px) and opts.scale_px > 0):
-        raise InputError(f"--scale-px must be a positive number, got {opts.scale_px}")
+    check_field_params(opts.scale_px, opts.opacity, names=("--scale-px", "--opacity"))
     if opts.field_from is FieldFrom.tracks and opts.tracks is None:
         raise InputError("--field-from tracks needs --tracks tracks.npz")
     if opts.tracks is not None and opts.field_from is not FieldFrom.tracks:

@@ -100,12 +100,12 @@ def test_options_non_positive_scale_px(scale_px):
 @pytest.mark.parametrize("value", ["nan", "-1"])
 def test_options_cli_bad_opacity(clip, tmp_path, capsys, value):
     """gsdit render --opacity nan / -1 (clean before: the CLI checks it; the builders now do too)."""
-    assert_refused(_render(clip, tmp_path / "out", "--opacity", value), tmp_path, capsys, "opacity")
+    assert_refused(_render(clip, tmp_path / "out", "--opacity", value), tmp_path, capsys, "--opacity")
 
 
 def test_options_cli_infinite_scale_px(clip, tmp_path, capsys):
     """gsdit render --scale-px inf (defect before: rendered)."""
-    assert_refused(_render(clip, tmp_path / "out", "--scale-px", "inf"), tmp_path, capsys, "scale_px")
+    assert_refused(_render(clip, tmp_path / "out", "--scale-px", "inf"), tmp_path, capsys, "--scale-px")
 
 
 def test_options_non_finite_c2w():
