@@ -25,7 +25,9 @@ import time
 from pathlib import Path
 
 from gsdit.core.seeds import BENCHMARK_SYNTH_SEEDS, EVAL_NUM_QUERIES
-from gsdit.eval.protocols import eval_novel_view, eval_tracking, plot_tracking, write_report
+from gsdit.eval.novel_view import eval_novel_view
+from gsdit.eval.report import plot_tracking
+from gsdit.eval.tracking_runner import eval_tracking
 from gsdit.utils.progress import console, make_progress
 
 METHODS = ("init", "dis")
@@ -208,12 +210,12 @@ def main() -> None:
                 reports = []
                 for method in METHODS:
                     reports.append(eval_tracking(method, data, progress=progress))
-                    write_report(reports[-1], out / f"tracking-{data}-{method}.json")
+                    reports[-1].write(out / f"tracking-{data}-{method}.json")
                 plot_tracking(reports, out / f"tracking-{data}.png")
             # 2. Novel view: the arcball protocol on synth, the recorded cameras on RGB-D.
             if not args.no_novel_view:
                 for data in DATA:
-                    write_report(eval_novel_view(data, progress=progress), out / f"novel-view-{data}.json")
+                    eval_novel_view(data, progress=progress).write(out / f"novel-view-{data}.json")
         seconds = time.perf_counter() - t0
     # 3. Generator throughput and the training set on disk.
     if args.throughput:

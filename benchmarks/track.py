@@ -6,10 +6,11 @@
 
 One run writes ``track.json`` (every number, the exact command, the machine, a timestamp and the weight
 files' SHA-256), ``track.md`` (the tables, command at the top), ``track.png`` (bar charts) and one
-protocol report per evaluation in ``track-runs/`` (the JSON of :func:`gsdit.eval.protocols.write_report`).
+protocol report per evaluation in ``track-runs/`` (the JSON of
+:meth:`gsdit.eval.report.TrackingReport.write`).
 
 A. **Main table.** ``d3dpt`` (``--weights-d3dpt``), ``dis`` and ``init`` through
-   :func:`gsdit.eval.protocols.eval_tracking` — the same protocol as ``gsdit eval tracking`` — on the
+   :func:`gsdit.eval.tracking_runner.eval_tracking` — the same protocol as ``gsdit eval tracking`` — on the
    held-out synthetic set (seeds 0..7, 24 frames at 256²) and the real RGB-D recording (4 clips of 24
    frames at 640×480; skipped with a note when ``../shared/data`` is absent). TAPVid-3D 3D-AJ / APD / OA
    with the protocol's median scaling, TAP-Vid 2D AJ / <δ avg / OA on the 256² raster, and the tracking
@@ -349,7 +350,7 @@ def run_accuracy(
 
     ``pairs``: ablation pair name -> {variant: weights}; the ``SHIPPED`` pair's d3dpt is section A's.
     """
-    from gsdit.eval.protocols import eval_tracking
+    from gsdit.eval.tracking_runner import eval_tracking
 
     for pair, weights in pairs.items():
         register_shifted_methods(weights, pair)
@@ -360,7 +361,7 @@ def run_accuracy(
     files: dict[str, str] = {}
 
     def run(method: str, data: str, **options) -> dict[str, Any]:
-        rep = eval_tracking(method, data, progress=progress, **proto, **options)
+        rep = eval_tracking(method, data, progress=progress, **proto, **options).to_json()
         last = progress.tasks[-1] if progress.tasks else None
         if last is not None and last.total is None:  # rgbd tasks have no total: mark them finished
             progress.update(last.id, total=last.completed)
@@ -517,7 +518,7 @@ def markdown(doc: dict[str, Any]) -> str:
         if note != "evaluated":
             lines += ["", f"**{data}: {note}.**"]
     syn = doc["protocol"]
-    proto_text = "Protocol of `gsdit eval tracking` (gsdit/eval/protocols.py). "
+    proto_text = "Protocol of `gsdit eval tracking` (gsdit/eval/tracking_runner.py). "
     if "synth" in doc["main"]:
         proto_text += (
             f"Held-out synthetic set: seeds {syn['synth_seeds']}, {syn['synth_frames']} frames at "
@@ -735,7 +736,7 @@ def main(argv: list[str] | None = None) -> None:
         EVAL_NUM_QUERIES,
     )
     from gsdit.errors import InputError
-    from gsdit.eval.protocols import default_rgbd_path
+    from gsdit.eval.videos import default_rgbd_path
     from gsdit.utils.progress import console, make_progress
 
     out: Path = args.out

@@ -6,7 +6,11 @@ from pathlib import Path
 
 import typer
 
+from gsdit.core.seeds import BENCHMARK_SYNTH_FRAMES, EVAL_NUM_QUERIES
 from gsdit.errors import InputError
+from gsdit.eval.novel_view import eval_novel_view
+from gsdit.eval.report import NovelViewReport, TrackingReport, check_outputs
+from gsdit.eval.tracking_runner import eval_tracking
 from gsdit.utils.progress import console, make_progress
 
 __all__ = ["eval_app"]
@@ -16,22 +20,15 @@ eval_app = typer.Typer(
 )
 
 
-def _finish(report: dict, json_out: Path | None, plot: Path | None, table) -> None:
-    from gsdit.eval.protocols import write_report
-
-    console.print(table)
+def _finish(report: TrackingReport | NovelViewReport, json_out: Path | None, plot: Path | None) -> None:
+    console.print(report.table())
     if json_out is not None:
-        png = write_report(report, json_out, plot)
+        png = report.write(json_out, plot)
         console.print(f"wrote {json_out} and {png}")
     elif plot is not None:
-        from gsdit.eval.protocols import plot_novel_view, plot_tracking
-
-        if report["format"] == "gsdit-eval-tracking":
-            plot_tracking([report], plot)
-        else:
-            plot_novel_view(report, plot)
+        report.save_plot(plot)
         console.print(f"wrote {plot}")
-    console.print(f"done in {report['seconds']:.1f} s")
+    console.print(f"done in {report.seconds:.1f} s")
 
 
 @eval_app.command("tracking")
@@ -56,37 +53,26 @@ def tracking(
     ),
 ) -> None:
     """Track a benchmark with METHOD and report 2D TAP-Vid and 3D TAPVid-3D metrics."""
-    from gsdit.core.seeds import EVAL_NUM_QUERIES
-    from gsdit.eval.protocols import eval_tracking, tracking_table
-    from gsdit.eval.tapvid3d import SCALINGS
-
-    if scaling not in SCALINGS or scaling == "local_neighborhood":
-        raise InputError(
-            f"--scaling must be one of {', '.join(s for s in SCALINGS if s != 'local_neighborhood')}"
-        )
     if data in ("synth",) and path is not None:
         raise InputError(f"--data synth takes no PATH, got {path}")
     if path is not None and not path.exists():
         raise InputError(f"data path not found: {path}")
-    options = {}
-    if weights is not None:
-        if method != "d3dpt":
-            raise InputError(f"--weights is for --method d3dpt, not {method!r}")
-        options["weights"] = weights
+    check_outputs(json_out, plot)
+    options = {} if weights is None else {"weights": weights}
     with make_progress() as progress:
         report = eval_tracking(
             method,
             data,
             path=path,
             num_videos=videos,
-            num_queries=queries or EVAL_NUM_QUERIES,
+            num_queries=EVAL_NUM_QUERIES if queries is None else queries,
             scaling=scaling,
             progress=progress,
             frames=frames,
             size=size,
             **options,
         )
-    _finish(report, json_out, plot, tracking_table(report))
+    _finish(report, json_out, plot)
 
 
 @eval_app.command("novel-view")
@@ -107,12 +93,9 @@ def novel_view(
     backend: str = typer.Option("auto", "--backend", help="Rasterizer backend."),
 ) -> None:
     """Render the pseudo 4D Gaussian field into ground-truth novel views and score PSNR / SSIM / LPIPS."""
-    from gsdit.eval.protocols import eval_novel_view, novel_view_table
-
     if data == "synth" and path is not None:
         raise InputError(f"--data synth takes no PATH, got {path}")
-    if tracks not in ("gt", "dis", "init"):
-        raise InputError(f"--tracks must be gt, dis or init, got {tracks!r}")
+    check_outputs(json_out, plot)
     with make_progress() as progress:
         report = eval_novel_view(
             data,
@@ -125,7 +108,7 @@ def novel_view(
             rgbd_frames=frames,
             backend=backend,
             progress=progress,
-            frames=frames or 24,
+            frames=BENCHMARK_SYNTH_FRAMES if frames is None else frames,
             size=size,
         )
-    _finish(report, json_out, plot, novel_view_table(report))
+    _finish(report, json_out, plot)

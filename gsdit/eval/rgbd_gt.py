@@ -18,7 +18,7 @@ the continuous position):
 * **not evaluable** when p_t lands on a pixel *without* sensor depth (0), when the query pixel itself has
   no depth (no track at all), or where x_t is behind the camera. Rule: such (track, frame) pairs are
   marked *occluded* in ``visible`` (a tracker that calls them visible loses occlusion accuracy there) and
-  flagged in ``evaluable``; the benchmark queries (:mod:`gsdit.eval.protocols`) are only drawn from query
+  flagged in ``evaluable``; the benchmark queries (:mod:`gsdit.eval.videos`) are only drawn from query
   pixels with depth. Out-of-frame points are evaluable and occluded, as in TAP-Vid.
 """
 

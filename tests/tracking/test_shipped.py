@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from paths import REPO
 
-from gsdit.eval.protocols import evaluate_video, synth_videos
+from gsdit.eval.tracking_runner import evaluate_video
+from gsdit.eval.videos import synth_videos
 from gsdit.tracking.predictor import default_weights
 from gsdit.tracking.weights import load_weights, weight_paths
 
@@ -50,7 +51,7 @@ def test_shipped_weights_track_beats_init():
         ("tapvid3d", "average_jaccard"),
         ("tapvid3d_unscaled", "average_jaccard"),
     ):
-        d, i = scores["d3dpt"][group][key], scores["init"][group][key]
+        d, i = scores["d3dpt"].metrics[group][key], scores["init"].metrics[group][key]
         assert np.isfinite(d) and d > i + 0.1, (group, d, i)
 
 
