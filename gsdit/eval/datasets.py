@@ -29,14 +29,14 @@ TAPVid-3D (``tapnet/tapvid3d/evaluation/evaluate_model.py``): npz files with ``i
 [T, 4, 4]. The official evaluation keeps the 3D tracks and multiplies the intrinsics by
 256 / min(H, W) (:func:`tapvid3d_eval_scale`), so that the pixel thresholds are 256-resolution pixels.
 
-Pickle files can execute code when loaded: read only benchmark files you trust.
+Pickle files can carry code: :func:`gsdit.eval.safe_pickle.load_tapvid_pickle` loads them with only the
+NumPy and builtin names a TAP-Vid file holds, and refuses any other before it runs.
 """
 
 from __future__ import annotations
 
 import io
 import logging
-import pickle
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +46,9 @@ import numpy as np
 from PIL import Image
 
 from gsdit.errors import InputError
+from gsdit.eval.safe_pickle import load_tapvid_pickle
 from gsdit.eval.tapvid import QUERY_MODES, _as_bool, continuous_to_raster, raster_to_continuous
+from gsdit.eval.tapvid3d import compute_tapvid3d_metrics
 
 __all__ = [
     "EVAL_RESOLUTION",
@@ -181,16 +183,6 @@ def sample_queries_first(
     }
 
 
-def _load_pickle(path: Path) -> Any:
-    if not path.is_file():
-        raise InputError(f"TAP-Vid pickle not found: {path}")
-    try:
-        with open(path, "rb") as f:
-            return pickle.load(f)
-    except Exception as exc:
-        raise InputError(f"cannot read TAP-Vid pickle {path} ({type(exc).__name__}: {exc})") from exc
-
-
 def iter_tapvid_pickle(
     path: str | Path,
     query_mode: str = "strided",
@@ -200,23 +192,28 @@ def iter_tapvid_pickle(
     """Samples of a TAP-Vid pickle (DAVIS, RGB-Stacking, RoboTAP, Kinetics), read as the official readers do.
 
     ``resolution`` (H, W) resizes the frames (None keeps the stored size); the raster coordinates are
-    ``points · (W, H)`` of the output frames. See the module docstring for the keys.
+    ``points · (W, H)`` of the output frames. See the module docstring for the keys. The file is read
+    and its layout checked when this is called; each video is decoded as it is yielded.
     """
     if query_mode not in QUERY_MODES:
         raise InputError(f"query_mode must be one of {QUERY_MODES}, got {query_mode!r}")
     path = Path(path)
-    data = _load_pickle(path)
+    data = load_tapvid_pickle(path)
     if isinstance(data, dict):
         items = [(str(k), v) for k, v in data.items()]
     elif isinstance(data, (list, tuple)):
         items = [(f"{path.stem}/{i}", v) for i, v in enumerate(data)]
     else:
         raise InputError(f"{path}: expected a dict or list of videos, got {type(data).__name__}")
+    for name, example in items:
+        if not isinstance(example, dict) or not {"video", "points", "occluded"} <= set(example):
+            raise InputError(f"{path}: video {name!r} must be a dict with keys 'video', 'points', 'occluded'")
+    return _tapvid_samples(path, items, query_mode, resolution, query_stride)
 
+
+def _tapvid_samples(path, items, query_mode, resolution, query_stride) -> Iterator[dict[str, Any]]:
     for name, example in items:
         what = f"{path}: video {name!r}"
-        if not isinstance(example, dict) or not {"video", "points", "occluded"} <= set(example):
-            raise InputError(f"{what} must be a dict with keys 'video', 'points', 'occluded'")
         frames = _frames_uint8(example["video"], what)
         source_hw = (int(frames.shape[1]), int(frames.shape[2]))
         if resolution is not None and tuple(resolution) != source_hw:
@@ -293,8 +290,6 @@ class TapVid3DSample:
         **kwargs: Any,
     ) -> dict[str, np.ndarray]:
         """The official per-video evaluation call of ``evaluate_model.py`` on this sample."""
-        from gsdit.eval.tapvid3d import compute_tapvid3d_metrics
-
         pred_vis = _as_bool("pred_visibility", pred_visibility)
         return compute_tapvid3d_metrics(
             gt_occluded=~self.visibility,

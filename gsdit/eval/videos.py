@@ -188,7 +188,10 @@ def rgbd_videos(
     num_clips: int | None = None,
     num_queries: int = EVAL_NUM_QUERIES,
 ) -> Iterator[EvalVideo]:
-    """Consecutive clips of a posed RGB-D folder, ground truth from depth and poses (module docstring)."""
+    """Consecutive clips of a posed RGB-D folder, ground truth from depth and poses (module docstring).
+
+    The recording is read and checked when this is called; each clip's ground truth as it is yielded.
+    """
     if clip_frames < 2:
         raise InputError(f"clip length must be >= 2 frames, got {clip_frames}")
     if num_clips is not None and num_clips < 1:
@@ -202,6 +205,10 @@ def rgbd_videos(
         raise InputError(f"{p} has {clip.num_frames} frames, fewer than one clip of {clip_frames}")
     if num_clips is not None:
         starts = starts[:num_clips]
+    return _rgbd_clips(clip, starts, clip_frames, num_queries)
+
+
+def _rgbd_clips(clip, starts: list[int], clip_frames: int, num_queries: int) -> Iterator[EvalVideo]:
     for s in starts:
         sl = slice(s, s + clip_frames)
         gt = rgbd_tracks(clip.depth[sl], clip.K, clip.c2w[sl], query_frame=0)
@@ -219,22 +226,26 @@ def rgbd_videos(
 
 
 def tapvid_videos(path: str | Path) -> Iterator[EvalVideo]:
-    """A TAP-Vid pickle at 256×256 with "first" queries, as the official evaluation reads it."""
-    for s in iter_tapvid_pickle(path, query_mode="first"):
-        frames = s["frames"]
-        H, W = frames.shape[1:3]
-        yield EvalVideo(
-            name=s["name"],
-            frames=frames,
-            depth=None,
-            K=default_K(W, H),
-            query_t=s["query_t"],
-            query_xy=s["query_xy"],
-            gt_xy=s["target_xy"],
-            gt_visible=~s["occluded"][0],
-            query_mode="first",
-            raster={"query_points": s["query_points"][0], "target_points": s["target_points"][0]},
-        )
+    """A TAP-Vid pickle at 256×256 with "first" queries, as the official evaluation reads it (the file is
+    read and checked when this is called)."""
+    return (_tapvid_video(s) for s in iter_tapvid_pickle(path, query_mode="first"))
+
+
+def _tapvid_video(s: dict[str, Any]) -> EvalVideo:
+    frames = s["frames"]
+    H, W = frames.shape[1:3]
+    return EvalVideo(
+        name=s["name"],
+        frames=frames,
+        depth=None,
+        K=default_K(W, H),
+        query_t=s["query_t"],
+        query_xy=s["query_xy"],
+        gt_xy=s["target_xy"],
+        gt_visible=~s["occluded"][0],
+        query_mode="first",
+        raster={"query_points": s["query_points"][0], "target_points": s["target_points"][0]},
+    )
 
 
 def tapvid3d_files(path: str | Path) -> list[Path]:
