@@ -5,7 +5,14 @@
   arguments, shapes, conventions and keys.
 - :mod:`gsdit.eval.image`: PSNR, SSIM (scikit-image's Gaussian variant, optionally masked), LPIPS when
   the optional ``lpips`` package and its weights are present.
-- :mod:`gsdit.eval.datasets`: readers of the official benchmark files (TAP-Vid pickles, TAPVid-3D npz).
+- :mod:`gsdit.eval.datasets`: readers of the official benchmark files (TAP-Vid pickles, TAPVid-3D npz);
+  pickled data goes through the restricted unpickler of :mod:`gsdit.eval.safe_pickle`.
+
+The benchmarks behind ``gsdit eval`` (imported from their modules, not from here):
+:mod:`gsdit.eval.videos` (the data sources as query videos), :mod:`gsdit.eval.tracking_runner`
+(:func:`~gsdit.eval.tracking_runner.eval_tracking`), :mod:`gsdit.eval.novel_view`
+(:func:`~gsdit.eval.novel_view.eval_novel_view`) and :mod:`gsdit.eval.report` (the typed
+``TrackingReport`` / ``NovelViewReport``: JSON, tables, plots).
 """
 
 from gsdit.eval.datasets import (

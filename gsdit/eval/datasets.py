@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import io
 import logging
+import zipfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +47,7 @@ import numpy as np
 from PIL import Image
 
 from gsdit.errors import InputError
-from gsdit.eval.safe_pickle import load_tapvid_pickle
+from gsdit.eval.safe_pickle import load_restricted, load_tapvid_pickle
 from gsdit.eval.tapvid import QUERY_MODES, _as_bool, continuous_to_raster, raster_to_continuous
 from gsdit.eval.tapvid3d import compute_tapvid3d_metrics
 
@@ -313,19 +314,48 @@ _TAPVID3D_KEYS = {  # official key -> README spelling accepted as a fallback
 }
 
 
+def _npz_member(npz: Any, path: Path, name: str, allow_pickle: bool) -> np.ndarray:
+    """``npz[name]``; an object array (pickled inside the npz) only with ``allow_pickle``, and then read
+    with the restricted unpickler of :mod:`gsdit.eval.safe_pickle` (never NumPy's plain ``pickle.load``)."""
+    try:
+        return npz[name]
+    except ValueError as exc:  # an object array, refused by allow_pickle=False
+        if not allow_pickle:
+            raise InputError(f"{path}: key {name!r} needs allow_pickle=True ({exc})") from exc
+    what = f"{path} (key {name!r})"
+    try:
+        with zipfile.ZipFile(path) as zf, zf.open(f"{name}.npy") as f:
+            version = np.lib.format.read_magic(f)
+            if version not in ((1, 0), (2, 0)):
+                raise InputError(f"{what}: .npy format version {version} is not supported for object arrays")
+            read = (
+                np.lib.format.read_array_header_1_0
+                if version == (1, 0)
+                else np.lib.format.read_array_header_2_0
+            )
+            shape, _, dtype = read(f)
+            arr = load_restricted(f, what)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise InputError(f"cannot read {what} ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(arr, np.ndarray) or arr.shape != tuple(shape) or arr.dtype != dtype:
+        raise InputError(f"{what}: the pickled array does not match its header {dtype} {tuple(shape)}")
+    return arr
+
+
 def load_tapvid3d_npz(
     path: str | Path, decode_frames: bool = True, allow_pickle: bool = False
 ) -> TapVid3DSample:
     """Read one TAPVid-3D npz (keys as the official loader reads them; see the module docstring).
 
     ``decode_frames=False`` skips JPEG decoding (only the first frame is decoded, for the image size).
-    Files whose JPEG frames are stored as an object array need ``allow_pickle=True``.
+    Files whose JPEG frames are stored as an object array need ``allow_pickle=True``; such arrays are read
+    with the restricted unpickler (plain arrays, bytes and numbers only: nothing in the file is run).
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"TAPVid-3D file not found: {path}")
     try:
-        npz = np.load(path, allow_pickle=allow_pickle)
+        npz = np.load(path, allow_pickle=False)  # object arrays: _npz_member's restricted unpickler
     except Exception as exc:
         raise InputError(f"cannot read TAPVid-3D npz {path} ({type(exc).__name__}: {exc})") from exc
     with npz:
@@ -334,13 +364,15 @@ def load_tapvid3d_npz(
             name = key if key in npz.files else alias
             if name not in npz.files:
                 raise InputError(f"{path}: missing key {key!r} (has {sorted(npz.files)})")
-            try:
-                got[key] = npz[name]
-            except ValueError as exc:  # object array without allow_pickle
-                raise InputError(f"{path}: key {name!r} needs allow_pickle=True ({exc})") from exc
-        w2c = npz["extrinsics_w2c"] if "extrinsics_w2c" in npz.files else None
-        extra = {k: npz[k] for k in npz.files if k not in _TAPVID3D_KEYS and k not in _TAPVID3D_KEYS.values()}
-        extra.pop("extrinsics_w2c", None)
+            got[key] = _npz_member(npz, path, name, allow_pickle)
+        w2c = (
+            _npz_member(npz, path, "extrinsics_w2c", allow_pickle) if "extrinsics_w2c" in npz.files else None
+        )
+        extra = {
+            k: _npz_member(npz, path, k, allow_pickle)
+            for k in npz.files
+            if k not in _TAPVID3D_KEYS and k not in _TAPVID3D_KEYS.values() and k != "extrinsics_w2c"
+        }
 
     tracks = np.asarray(got["tracks_XYZ"], dtype=np.float64)
     vis = _as_bool("visibility", got["visibility"])

@@ -6,6 +6,7 @@ NumPy arrays (``_reconstruct`` / ``_frombuffer`` of ``numpy.core`` and ``numpy._
 scalars, ``collections.OrderedDict`` and the ``_codecs.encode(…, "latin1")`` that protocols 0–2 use
 for bytes — besides the plain values pickle builds itself (dict, list, tuple, str, bytes, int, float,
 bool, None). Anything else is refused before it is called, with one line naming the file and the name.
+:func:`load_restricted` reads one such object from an open file (the object arrays of TAPVid-3D npz files).
 """
 
 from __future__ import annotations
@@ -13,13 +14,13 @@ from __future__ import annotations
 import collections
 import pickle
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
 from gsdit.errors import InputError
 
-__all__ = ["ALLOWED_GLOBALS", "RefusedGlobal", "load_tapvid_pickle"]
+__all__ = ["ALLOWED_GLOBALS", "RefusedGlobal", "load_restricted", "load_tapvid_pickle"]
 
 
 class RefusedGlobal(pickle.UnpicklingError):
@@ -85,6 +86,22 @@ def _one_line(text: str, limit: int = 200) -> str:
     return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
+def load_restricted(f: BinaryIO, what: str | Path) -> Any:
+    """One pickled object from the open binary file ``f``, with only :data:`ALLOWED_GLOBALS`; ``what``
+    names the file in the one-line :class:`~gsdit.errors.InputError` for anything else or bad data."""
+    try:
+        return _TapVidUnpickler(f).load()
+    except RefusedGlobal as exc:
+        raise InputError(
+            f"{what}: refused to load this pickle: it refers to {_one_line(exc)}, which a TAP-Vid file does "
+            "not hold (nothing in it was run)"
+        ) from None
+    except Exception as exc:  # truncated / corrupt data raise many types
+        raise InputError(
+            f"cannot read pickled data in {what} ({type(exc).__name__}: {_one_line(exc)})"
+        ) from exc
+
+
 def load_tapvid_pickle(path: str | Path) -> Any:
     """The object stored in the TAP-Vid pickle at ``path``, loaded with only :data:`ALLOWED_GLOBALS`.
 
@@ -95,12 +112,8 @@ def load_tapvid_pickle(path: str | Path) -> Any:
     if not p.is_file():
         raise InputError(f"TAP-Vid pickle not found: {p}")
     try:
-        with open(p, "rb") as f:
-            return _TapVidUnpickler(f).load()
-    except RefusedGlobal as exc:
-        raise InputError(
-            f"{p}: refused to load this pickle: it refers to {_one_line(exc)}, which a TAP-Vid file does "
-            "not hold (nothing in it was run)"
-        ) from None
-    except Exception as exc:  # truncated / corrupt data raise many types
+        f = open(p, "rb")  # noqa: SIM115 (closed below; open errors get their own message)
+    except OSError as exc:
         raise InputError(f"cannot read TAP-Vid pickle {p} ({type(exc).__name__}: {_one_line(exc)})") from exc
+    with f:
+        return load_restricted(f, f"TAP-Vid pickle {p}")

@@ -258,8 +258,19 @@ def tapvid3d_files(path: str | Path) -> list[Path]:
 
 
 def tapvid3d_videos(path: str | Path) -> Iterator[EvalVideo]:
-    """TAPVid-3D npz files (one file or a folder of them); 3D ground truth only."""
-    for f in tapvid3d_files(path):
+    """TAPVid-3D npz files (one file or a folder of them); 3D ground truth only.
+
+    Every file is read and checked when this is called (without decoding its frames); each video's frames
+    are decoded as it is yielded.
+    """
+    files = tapvid3d_files(path)
+    for f in files:
+        load_tapvid3d_npz(f, decode_frames=False)
+    return _tapvid3d_samples(files)
+
+
+def _tapvid3d_samples(files: list[Path]) -> Iterator[EvalVideo]:
+    for f in files:
         s = load_tapvid3d_npz(f)
         qx, qy, qt = s.queries_xyt[:, 0], s.queries_xyt[:, 1], s.queries_xyt[:, 2]
         yield EvalVideo(

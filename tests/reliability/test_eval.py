@@ -21,7 +21,7 @@ from harness import assert_refused
 from PIL import Image
 
 from gsdit.errors import InputError
-from gsdit.eval.datasets import iter_tapvid_pickle
+from gsdit.eval.datasets import iter_tapvid_pickle, load_tapvid3d_npz
 from gsdit.eval.novel_view import eval_novel_view
 from gsdit.eval.safe_pickle import load_tapvid_pickle
 from gsdit.eval.tracking_runner import eval_tracking
@@ -139,6 +139,53 @@ def test_pickle_genuine_file_evaluates_from_the_cli(tmp_path, capsys):
     )
     assert code == 0, err
     assert (tmp_path / "r.json").is_file() and (tmp_path / "r.png").is_file()
+
+
+def _tapvid3d_arrays(T: int = 3, n: int = 4) -> dict:
+    rng = np.random.default_rng(0)
+    jpegs = []
+    for frame in _video(T)["video"]:
+        b = io.BytesIO()
+        Image.fromarray(frame).save(b, format="JPEG")
+        jpegs.append(b.getvalue())
+    return {
+        "images_jpeg_bytes": np.array(jpegs),
+        "tracks_XYZ": rng.uniform(1, 2, (T, n, 3)),
+        "visibility": np.ones((T, n), bool),
+        "queries_xyt": np.concatenate([rng.uniform(2, 14, (n, 2)), np.zeros((n, 1))], -1),
+        "fx_fy_cx_cy": np.array([20.0, 20.0, 10.0, 8.0]),
+    }
+
+
+def test_pickle_payload_in_a_tapvid3d_npz_never_runs(tmp_path):
+    """An object array in a TAPVid-3D npz read with allow_pickle=True went through NumPy's plain
+    pickle.load, running what it named (defect before); a genuine object array of JPEG bytes still
+    loads."""
+    marker = tmp_path / "marker"
+    arrays = _tapvid3d_arrays()
+    for name, payload in _payloads(marker).items():
+        evil = np.empty(len(arrays["images_jpeg_bytes"]), dtype=object)
+        evil[0] = payload
+        np.savez(tmp_path / "evil.npz", **dict(arrays, images_jpeg_bytes=evil))
+        with pytest.raises(InputError, match=r"evil\.npz \(key 'images_jpeg_bytes'\): refused"):
+            load_tapvid3d_npz(tmp_path / "evil.npz", allow_pickle=True)
+        assert not marker.exists(), name
+    good = np.array(list(arrays["images_jpeg_bytes"]), dtype=object)
+    np.savez(tmp_path / "good.npz", **dict(arrays, images_jpeg_bytes=good))
+    assert load_tapvid3d_npz(tmp_path / "good.npz", allow_pickle=True).frames.shape == (3, 16, 20, 3)
+
+
+def test_data_tapvid3d_object_array_without_allow_pickle(tmp_path, capsys):
+    """A TAPVid-3D npz with an extra object-array key crashed with a ValueError traceback (defect before);
+    one with object-array frames is refused without unpickling (clean before)."""
+    arrays = _tapvid3d_arrays()
+    np.savez(tmp_path / "extra.npz", **arrays, notes=np.array([{"a": 1}], dtype=object))
+    argv = ["eval", "tracking", "-m", "init", "--data", "tapvid3d"]
+    assert_refused([*argv, tmp_path / "extra.npz"], tmp_path, capsys, "extra.npz", "notes", "allow_pickle")
+    (tmp_path / "extra.npz").unlink()
+    frames = np.array(list(arrays["images_jpeg_bytes"]), dtype=object)
+    np.savez(tmp_path / "obj.npz", **dict(arrays, images_jpeg_bytes=frames))
+    assert_refused([*argv, tmp_path / "obj.npz"], tmp_path, capsys, "obj.npz", "allow_pickle")
 
 
 # --- tapvid / tapvid3d files -------------------------------------------------------------------------------
