@@ -45,7 +45,7 @@ from gsdit.eval.videos import (
     tapvid3d_videos,
     tapvid_videos,
 )
-from gsdit.tracking.api import available_methods, track_queries
+from gsdit.tracking.api import MethodUnavailable, available_methods, track_queries
 
 __all__ = ["TRACKING_DATA", "TRACKING_SCALINGS", "evaluate_video", "eval_tracking"]
 
@@ -132,6 +132,22 @@ def _mean_metrics(videos: list[VideoScores], group: str) -> dict[str, float] | N
         return {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]}
 
 
+def _check_d3dpt_weights(weights: str | Path | None) -> None:
+    """The d3dpt weights (given, or the shipped default) exist, before any video is rendered."""
+    # d3dpt runs torch anyway; these modules import it, so they are imported only here.
+    from gsdit.tracking.predictor import default_weights
+    from gsdit.tracking.weights import weight_paths
+
+    tensors, config = weight_paths(default_weights() if weights is None else weights)
+    if weights is None and not tensors.is_file():
+        raise MethodUnavailable(
+            f"method 'd3dpt' needs trained weights; none at {tensors.with_suffix('')} (pass --weights PATH, "
+            "or set GSDIT_WEIGHTS)"
+        )
+    if weights is not None and not (tensors.is_file() and config.is_file()):
+        raise InputError(f"--weights {weights}: no weights there (needs {tensors} and {config})")
+
+
 def _check_options(method, data, path, num_videos, num_queries, scaling, frames, size, options) -> None:
     """Every argument of :func:`eval_tracking`, before any video is read or rendered."""
     methods = available_methods()
@@ -145,16 +161,11 @@ def _check_options(method, data, path, num_videos, num_queries, scaling, frames,
         raise InputError(f"--queries must be >= 1, got {num_queries}")
     if num_videos is not None and int(num_videos) < 1:
         raise InputError(f"--videos must be >= 1, got {num_videos}")
-    if "weights" in options and options["weights"] is not None:
-        if method != "d3dpt":
-            raise InputError(f"--weights is for --method d3dpt, not {method!r}")
-        # d3dpt runs torch anyway; gsdit.tracking.weights imports it, so it is imported only here.
-        from gsdit.tracking.weights import weight_paths
-
-        tensors, config = weight_paths(options["weights"])
-        if not (tensors.is_file() and config.is_file()):
-            w = options["weights"]
-            raise InputError(f"--weights {w}: no weights there (needs {tensors} and {config})")
+    weights = options.get("weights")
+    if weights is not None and method != "d3dpt":
+        raise InputError(f"--weights is for --method d3dpt, not {method!r}")
+    if method == "d3dpt":
+        _check_d3dpt_weights(weights)
     if data == "synth":
         if path is not None:
             raise InputError("--data synth takes no PATH (it renders the held-out seeds)")

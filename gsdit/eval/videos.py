@@ -48,6 +48,7 @@ __all__ = [
     "EvalVideo",
     "MIN_SYNTH_FRAMES",
     "MIN_SYNTH_SIZE",
+    "MAX_SYNTH_PIXELS",
     "default_rgbd_path",
     "check_synth_shape",
     "check_rgbd_folder",
@@ -62,6 +63,9 @@ __all__ = [
 
 MIN_SYNTH_FRAMES = 2
 MIN_SYNTH_SIZE = 16
+MAX_SYNTH_PIXELS = 2**26
+"""frames × size² of one synthetic video at most (about 64 M pixels: its frames, depth and dense ground
+truth are held in memory; the benchmark's 24 × 256² is 1.6 M)."""
 
 
 @dataclass
@@ -89,11 +93,16 @@ def default_rgbd_path() -> Path:
 
 
 def check_synth_shape(frames: int, size: int) -> None:
-    """Refuse synthetic videos shorter than 2 frames or smaller than 16 px (``--frames`` / ``--size``)."""
+    """Refuse synthetic videos shorter than 2 frames, smaller than 16 px or over :data:`MAX_SYNTH_PIXELS`."""
     if int(frames) < MIN_SYNTH_FRAMES:
         raise InputError(f"--frames must be >= {MIN_SYNTH_FRAMES} for synthetic videos, got {frames}")
     if int(size) < MIN_SYNTH_SIZE:
         raise InputError(f"--size must be >= {MIN_SYNTH_SIZE} px for synthetic videos, got {size}")
+    if int(frames) * int(size) ** 2 > MAX_SYNTH_PIXELS:
+        raise InputError(
+            f"--frames {frames} × --size {size}² is over {MAX_SYNTH_PIXELS} pixels for one synthetic video "
+            "(held in memory); use fewer frames or a smaller size"
+        )
 
 
 def synth_seeds(num_videos: int | None) -> tuple[int, ...]:

@@ -304,6 +304,12 @@ def test_option_tracking_size(tmp_path, capsys, size):
     )
 
 
+@pytest.mark.parametrize("cmd", [["tracking", "-m", "init", "--data", "synth"], ["novel-view"]])
+def test_option_synth_size_too_large(tmp_path, capsys, cmd):
+    """--size 100000 rendered until memory ran out (defect before)."""
+    assert_refused(["eval", *cmd, "--size", "100000"], tmp_path, capsys, "--size", "pixels")
+
+
 def test_option_tracking_queries_zero(tmp_path, capsys):
     """--queries 0 silently became the default 1024 (defect before)."""
     assert_refused(
@@ -358,6 +364,14 @@ def test_option_tracking_weights_missing(tmp_path, capsys):
         "--weights",
         "none",
     )
+
+
+def test_option_tracking_default_weights_missing(tmp_path, capsys, monkeypatch):
+    """d3dpt without shipped weights was refused only after the first video was rendered, inside the
+    progress display (defect before)."""
+    monkeypatch.setenv("GSDIT_WEIGHTS", str(tmp_path / "no-weights"))
+    argv = ["eval", "tracking", "-m", "d3dpt", "--data", "synth"]
+    assert_refused(argv, tmp_path, capsys, "needs trained weights")
 
 
 def test_option_tracking_weights_for_a_baseline(tmp_path, capsys):
