@@ -176,8 +176,8 @@ def test_pickle_payload_in_a_tapvid3d_npz_never_runs(tmp_path):
 
 
 def test_data_tapvid3d_object_array_without_allow_pickle(tmp_path, capsys):
-    """A TAPVid-3D npz with an extra object-array key crashed with a ValueError traceback (defect before);
-    one with object-array frames is refused without unpickling (clean before)."""
+    """A TAPVid-3D npz with an extra object-array key crashed with a ValueError traceback; one with
+    object-array frames was refused only inside the progress display (defect before)."""
     arrays = _tapvid3d_arrays()
     np.savez(tmp_path / "extra.npz", **arrays, notes=np.array([{"a": 1}], dtype=object))
     argv = ["eval", "tracking", "-m", "init", "--data", "tapvid3d"]
@@ -273,6 +273,14 @@ def test_data_rgbd_missing_folder(tmp_path, capsys):
     assert_refused(
         ["eval", "tracking", "-m", "init", "--data", "rgbd", tmp_path / "no"], tmp_path, capsys, "no"
     )
+
+
+def test_data_rgbd_empty_folder(tmp_path, capsys):
+    """--data rgbd on a folder without a recording: tracking refused it only inside the progress display
+    (defect before); novel view (clean before)."""
+    (tmp_path / "rec").mkdir()
+    for cmd in (["tracking", "-m", "init"], ["novel-view"]):
+        assert_refused(["eval", *cmd, "--data", "rgbd", tmp_path / "rec"], tmp_path, capsys, "rec", "frames")
 
 
 def test_data_synth_with_path(tmp_path, capsys):
