@@ -24,6 +24,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from gsdit.dit.widen import install_guidance_projection, widen_patch_embed
 from gsdit.errors import InputError
 
 __all__ = ["META_FILE", "GSDiTMeta", "read_meta", "write_meta", "load_gsdit_transformer", "dtype_kwargs"]
@@ -91,8 +92,6 @@ def load_gsdit_transformer(path: str | Path, dtype=None, extra_channels: int | N
     by ``extra_channels`` (default: its ``out_channels``, the VAE latent channels).
     """
     from diffusers import CogVideoXTransformer3DModel
-
-    from gsdit.dit.widen import install_guidance_projection, widen_patch_embed
 
     p = Path(path)
     meta = read_meta(p)

@@ -11,15 +11,21 @@ Global batch = ``train_batch_size`` × processes × ``gradient_accumulation_step
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import io
 import json
+import math
 import tokenize
 import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
+
+from gsdit.dit.checks import check_frames, check_size
 from gsdit.errors import InputError
+from gsdit.utils.names import safe_name
 
 __all__ = [
     "TrainConfig",
@@ -29,6 +35,8 @@ __all__ = [
     "load_config",
     "apply_overrides",
     "validate",
+    "CHOICES",
+    "LR_SCHEDULERS",
     "field_help",
     "dump_config",
 ]
@@ -126,7 +134,7 @@ PRESETS: dict[str, dict] = {
 
 def preset(name: str) -> TrainConfig:
     """The named preset (``PRESETS``)."""
-    if name not in PRESETS:
+    if not isinstance(name, str) or name not in PRESETS:
         raise InputError(f"unknown preset {name!r}; choose one of {sorted(PRESETS)}")
     return TrainConfig(**PRESETS[name])
 
@@ -137,6 +145,7 @@ def _field_types() -> dict[str, object]:
 
 def _coerce(name: str, value, tp):
     """Convert ``value`` (possibly a command-line string) to the field type ``tp``."""
+    raw = value
     args = typing.get_args(tp)
     is_optional = (typing.get_origin(tp) in (typing.Union, types.UnionType)) and type(None) in args
     base = next((a for a in args if a is not type(None)), tp) if is_optional else tp
@@ -144,6 +153,8 @@ def _coerce(name: str, value, tp):
         if not is_optional:
             raise InputError(f"config field {name!r} cannot be None")
         return None
+    if isinstance(value, bool) and base in (int, float):
+        raise InputError(f"config field {name!r}: cannot read {value!r} as {base.__name__}")
     try:
         if base is bool:
             if isinstance(value, str):
@@ -155,17 +166,19 @@ def _coerce(name: str, value, tp):
                 raise ValueError(value)
             return bool(value)
         if base is int:
+            if isinstance(value, str) and "e" in value.lower():
+                value = float(value)  # 1e5
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError(value)
-            return int(float(value)) if isinstance(value, str) and "e" in value.lower() else int(value)
+            return int(value)
         if base is float:
             return float(value)
         if base is str:
             if not isinstance(value, str):
                 raise ValueError(value)
             return value
-    except (TypeError, ValueError):
-        raise InputError(f"config field {name!r}: cannot read {value!r} as {base.__name__}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"config field {name!r}: cannot read {raw!r} as {base.__name__}") from None
     raise AssertionError(f"unhandled field type {tp}")  # pragma: no cover
 
 
@@ -190,19 +203,18 @@ def load_config(config: str | Path | TrainConfig = "paper", overrides: dict | No
         path = Path(config)
         if not path.is_file():
             raise InputError(f"config {str(config)!r} is neither a preset {sorted(PRESETS)} nor a file")
-        text = path.read_text()
         try:
-            if path.suffix == ".json":
-                data = json.loads(text)
-            else:
-                import yaml
-
-                data = yaml.safe_load(text)
-        except Exception as e:  # noqa: BLE001 - any parse error is bad user input
-            raise InputError(f"{path}: cannot parse ({e})") from None
+            text = path.read_text()
+            # safe_load: a config file never constructs Python objects (no !!python/object tags)
+            data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+        except Exception as e:  # noqa: BLE001 - any read or parse error is bad user input
+            raise InputError(f"{path}: cannot parse ({' '.join(str(e).split())})") from None
         if not isinstance(data, dict):
             raise InputError(f"{path}: expected a mapping of config fields")
-        base = preset(data.pop("preset", "paper"))
+        name = data.pop("preset", "paper")
+        if not isinstance(name, str):
+            raise InputError(f"{path}: preset must be a preset name {sorted(PRESETS)}, got {name!r}")
+        base = preset(name)
         try:
             cfg = apply_overrides(base, data)
         except InputError as e:
@@ -212,28 +224,83 @@ def load_config(config: str | Path | TrainConfig = "paper", overrides: dict | No
     return cfg
 
 
+LR_SCHEDULERS = (
+    "linear",
+    "cosine",
+    "cosine_with_restarts",
+    "polynomial",
+    "constant",
+    "constant_with_warmup",
+)  # the diffusers.optimization.get_scheduler names that need no extra arguments
+
+CHOICES: dict[str, tuple[str, ...]] = {
+    "guidance_source": ("render", "inpaint-a", "inpaint-b"),
+    "guidance_encoding": ("single", "pad3-black"),
+    "mixed_precision": ("no", "bf16", "fp16"),
+    "lr_scheduler": LR_SCHEDULERS,
+}
+_POSITIVE_INTS = (
+    "tiny_num_layers",
+    "synthetic_samples",
+    "mask_cell",
+    "grid_cell",
+    "train_batch_size",
+    "gradient_accumulation_steps",
+    "max_train_steps",
+    "checkpointing_steps",
+    "log_every",
+    "sample_steps",
+)
+_OPTIONAL_POSITIVE_INTS = ("stop_after_steps", "checkpoints_total_limit")
+_NON_NEGATIVE_INTS = ("dataloader_num_workers", "lr_warmup_steps")
+# float field -> (low, high, low inclusive, high inclusive)
+_FLOAT_RANGES: dict[str, tuple[float, float, bool, bool]] = {
+    "learning_rate": (0.0, math.inf, False, False),
+    "adam_beta1": (0.0, 1.0, True, False),
+    "adam_beta2": (0.0, 1.0, True, False),
+    "adam_weight_decay": (0.0, math.inf, True, False),
+    "adam_epsilon": (0.0, math.inf, False, False),
+    "max_grad_norm": (0.0, math.inf, True, False),
+    "ema_decay": (0.0, 1.0, True, True),
+    "mask_ratio": (0.0, 1.0, True, True),
+    "caption_dropout": (0.0, 1.0, True, True),
+}
+
+
+def _interval(lo: float, hi: float, lo_in: bool, hi_in: bool) -> str:
+    return f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}"
+
+
 def validate(cfg: TrainConfig) -> None:
-    """Raise InputError for inconsistent values."""
-    if cfg.height % 16 or cfg.width % 16 or cfg.height <= 0 or cfg.width <= 0:
-        raise InputError(f"height/width must be positive multiples of 16, got {cfg.height}x{cfg.width}")
-    if cfg.num_frames < 1 or (cfg.num_frames - 1) % 8:
-        # 8k+1 frames give an odd latent count, which the causal VAE decodes back to the same frame count
-        raise InputError(f"num_frames must be 8k+1 (e.g. 49), got {cfg.num_frames}")
-    choices = {
-        "guidance_source": ("render", "inpaint-a", "inpaint-b"),
-        "guidance_encoding": ("single", "pad3-black"),
-        "mixed_precision": ("no", "bf16", "fp16"),
-    }
-    for name, allowed in choices.items():
+    """Every field's value, checked in one place before anything is written; InputError names the field."""
+    check_size(cfg.height, cfg.width, "height/width")
+    check_frames(cfg.num_frames, "num_frames")
+    for name, allowed in CHOICES.items():
         if getattr(cfg, name) not in allowed:
             raise InputError(f"{name} must be one of {allowed}, got {getattr(cfg, name)!r}")
-    if not 0.0 <= cfg.mask_ratio <= 1.0 or not 0.0 <= cfg.caption_dropout <= 1.0:
-        raise InputError("mask_ratio and caption_dropout must lie in [0, 1]")
-    for name in ("train_batch_size", "gradient_accumulation_steps", "max_train_steps", "checkpointing_steps"):
+    for name in _POSITIVE_INTS:
         if getattr(cfg, name) < 1:
             raise InputError(f"{name} must be >= 1, got {getattr(cfg, name)}")
-    if cfg.learning_rate <= 0:
-        raise InputError(f"learning_rate must be positive, got {cfg.learning_rate}")
+    for name in _OPTIONAL_POSITIVE_INTS:
+        if getattr(cfg, name) is not None and getattr(cfg, name) < 1:
+            raise InputError(f"{name} must be >= 1 or None, got {getattr(cfg, name)}")
+    for name in _NON_NEGATIVE_INTS:
+        if getattr(cfg, name) < 0:
+            raise InputError(f"{name} must be >= 0, got {getattr(cfg, name)}")
+    if not 0 <= cfg.seed < 2**32:
+        raise InputError(f"seed must lie in [0, 2**32), got {cfg.seed}")
+    for name, (lo, hi, lo_in, hi_in) in _FLOAT_RANGES.items():
+        v = getattr(cfg, name)
+        ok = math.isfinite(v) and (lo <= v if lo_in else lo < v) and (v <= hi if hi_in else v < hi)
+        if not ok:
+            raise InputError(f"{name} must be a finite number in {_interval(lo, hi, lo_in, hi_in)}, got {v}")
+    for name in ("output_dir", "base_model", "data_dir", "cache_dir", "resume"):
+        v = getattr(cfg, name)
+        if v is not None and (not v.strip() or "\0" in v):
+            raise InputError(f"{name} must be a non-empty path, got {v!r}")
+    if cfg.run_name is not None:
+        safe_name(cfg.run_name, "run_name")
+    safe_name(cfg.preset_name, "preset_name")  # the default run name starts with it
 
 
 # Fields a resumed run may change; any other difference from the run's config.yaml is refused.
@@ -259,8 +326,6 @@ RESUMABLE_CHANGES = frozenset(
 
 def field_help() -> dict[str, str]:
     """Field name → the one-line comment after it in this file (for CLI help)."""
-    import inspect
-
     src = inspect.getsource(TrainConfig)
     helps: dict[str, str] = {}
     names = {f.name for f in dataclasses.fields(TrainConfig)}
@@ -278,6 +343,4 @@ def field_help() -> dict[str, str]:
 
 def dump_config(cfg: TrainConfig) -> str:
     """YAML text of every field (readable back with ``load_config``)."""
-    import yaml
-
     return yaml.safe_dump(dataclasses.asdict(cfg), sort_keys=False)

@@ -39,7 +39,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from gsdit.dit.checkpoint import dtype_kwargs, read_meta
+from gsdit.dit.guidance import (
+    GUIDANCE_ENCODINGS,
+    encode_guidance,
+    encode_video_posterior,
+    frames_to_tensor,
+    guidance_frame_indices,
+)
 from gsdit.errors import InputError
+from gsdit.io.atomic import atomic_dir
+from gsdit.io.video import read_video, write_video
+from gsdit.utils.names import inside
 
 __all__ = [
     "GUIDANCE_SOURCES",
@@ -48,6 +59,7 @@ __all__ = [
     "inpainting_guidance",
     "crop_resize",
     "list_samples",
+    "read_manifest",
     "prepare_dataset",
     "CachedGuidanceDataset",
     "EpochSampler",
@@ -122,8 +134,6 @@ def crop_resize(frames: np.ndarray, height: int, width: int) -> np.ndarray:  # [
 
 
 def _read_frames(path: Path, num_frames: int) -> np.ndarray:
-    from gsdit.io.video import read_video
-
     frames, _ = read_video(path, max_frames=num_frames)
     if frames.shape[0] < num_frames:
         raise InputError(f"{path}: {frames.shape[0]} frames, need {num_frames}")
@@ -154,8 +164,6 @@ def _load_encoders(model, device, dtype):
     from diffusers import AutoencoderKLCogVideoX, CogVideoXTransformer3DModel
     from transformers import AutoTokenizer, T5EncoderModel
 
-    from gsdit.dit.checkpoint import read_meta
-
     src = str(model)
     meta = read_meta(src)
     tcfg = CogVideoXTransformer3DModel.load_config(src, subfolder="transformer")
@@ -163,8 +171,6 @@ def _load_encoders(model, device, dtype):
         if meta.base_model is None:
             raise InputError(f"{src}: transformer-only GS-DiT checkpoint without base_model")
         src = meta.base_model
-    from gsdit.dit.checkpoint import dtype_kwargs
-
     vae = (
         AutoencoderKLCogVideoX.from_pretrained(src, subfolder="vae", **dtype_kwargs(dtype)).to(device).eval()
     )
@@ -218,15 +224,6 @@ def prepare_dataset(
     """
     from safetensors.torch import save_file
 
-    from gsdit.dit.guidance import (
-        GUIDANCE_ENCODINGS,
-        encode_guidance,
-        encode_video_posterior,
-        frames_to_tensor,
-        guidance_frame_indices,
-    )
-    from gsdit.io.atomic import atomic_dir
-
     if guidance_source not in GUIDANCE_SOURCES:
         raise InputError(f"guidance_source must be one of {GUIDANCE_SOURCES}, got {guidance_source!r}")
     if guidance_encoding not in GUIDANCE_ENCODINGS:
@@ -253,7 +250,7 @@ def prepare_dataset(
     )
     manifest_file = out_dir / "manifest.json"
     if manifest_file.is_file() and not overwrite:
-        old = json.loads(manifest_file.read_text())
+        old = read_manifest(out_dir)
         if old.get("settings") == settings and [s["name"] for s in old["samples"]] == [
             s.name for s in samples
         ]:
@@ -331,6 +328,43 @@ def prepare_dataset(
     return out_dir
 
 
+def read_manifest(cache_dir: str | Path) -> dict:
+    """``manifest.json`` of a latent cache, checked: format, sizes, and sample entries that stay in the cache.
+
+    A sample's ``file`` is a path relative to the cache; one that leaves it (``..``, absolute, a link out) is
+    refused, as is any malformed manifest, with a one-line :class:`InputError`.
+    """
+    root = Path(cache_dir)
+    f = root / "manifest.json"
+    if not f.is_file():
+        raise InputError(f"{root} is no latent cache (no manifest.json): run prepare_dataset first")
+    try:
+        m = json.loads(f.read_text())
+    except (ValueError, OSError) as e:
+        raise InputError(f"{f}: not readable JSON ({e})") from None
+    if not isinstance(m, dict) or m.get("format") != CACHE_FORMAT or m.get("version") != _CACHE_VERSION:
+        raise InputError(f"{f}: not a {CACHE_FORMAT} v{_CACHE_VERSION} manifest")
+    s = m.get("settings")
+    ints = ("height", "width", "latent_frames", "latent_channels", "max_text_seq_length")
+    if (
+        not isinstance(s, dict)
+        or not all(k in s for k in ("num_frames", "guidance_source", "guidance_encoding"))
+        or not all(isinstance(m.get(k), int) and not isinstance(m.get(k), bool) for k in ints)
+        or not isinstance(m.get("scaling_factor"), int | float)
+        or not isinstance(m.get("samples"), list)
+    ):
+        raise InputError(f"{f}: malformed manifest (settings, sizes or samples missing or of the wrong type)")
+    for e in m["samples"]:
+        if (
+            not isinstance(e, dict)
+            or not isinstance(e.get("name"), str)
+            or not isinstance(e.get("file"), str)
+        ):
+            raise InputError(f"{f}: malformed sample entry {e!r}")
+        inside(root, e["file"], f"{f} sample {e['name']!r}")
+    return m
+
+
 @dataclass
 class _CacheInfo:
     root: Path
@@ -341,18 +375,24 @@ class CachedGuidanceDataset(torch.utils.data.Dataset):
     """Samples of a :func:`prepare_dataset` cache: dicts of posterior, guidance, prompt_embeds, index."""
 
     def __init__(self, cache_dir: str | Path):
-        root = Path(cache_dir)
-        f = root / "manifest.json"
-        if not f.is_file():
-            raise InputError(f"{root} is no latent cache (no manifest.json): run prepare_dataset first")
-        manifest = json.loads(f.read_text())
-        if manifest.get("format") != CACHE_FORMAT or manifest.get("version") != _CACHE_VERSION:
-            raise InputError(f"{f}: not a {CACHE_FORMAT} v{_CACHE_VERSION} manifest")
-        self.info = _CacheInfo(root, manifest)
-        self.samples = manifest["samples"]
         from safetensors.torch import load_file
 
-        self.empty_prompt_embeds = load_file(str(root / "empty_prompt.safetensors"))["prompt_embeds"]
+        root = Path(cache_dir)
+        manifest = read_manifest(root)
+        self.info = _CacheInfo(root, manifest)
+        self.samples = manifest["samples"]
+        self._files = [
+            inside(root, e["file"], f"{root / 'manifest.json'} sample {e['name']!r}") for e in self.samples
+        ]
+        missing = [str(f) for f in self._files + [root / "empty_prompt.safetensors"] if not f.is_file()]
+        if missing:
+            raise InputError(f"latent cache {root} lacks {len(missing)} file(s), e.g. {missing[0]}")
+        try:
+            self.empty_prompt_embeds = load_file(str(root / "empty_prompt.safetensors"))["prompt_embeds"]
+        except Exception as e:  # noqa: BLE001 - a damaged file, whatever the safetensors error
+            raise InputError(
+                f"{root / 'empty_prompt.safetensors'}: unreadable ({' '.join(str(e).split())})"
+            ) from None
 
     @property
     def manifest(self) -> dict:
@@ -364,7 +404,7 @@ class CachedGuidanceDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict:
         from safetensors.torch import load_file
 
-        d = load_file(str(self.info.root / self.samples[i]["file"]))
+        d = load_file(str(self._files[i]))
         d["index"] = torch.tensor(i)
         return d
 
@@ -396,9 +436,6 @@ def write_synthetic_pairs(
     The "guidance" is the clip with persistent black holes (where a render of a moved camera would see
     nothing) and a little noise, so a model has something to undo. For the ``tiny-cpu`` preset.
     """
-    from gsdit.io.atomic import atomic_dir
-    from gsdit.io.video import write_video
-
     rng = np.random.default_rng(seed)
     out_dir = Path(out_dir)
     names = list(_COLORS)

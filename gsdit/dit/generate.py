@@ -1,7 +1,10 @@
 """Inference entry point: rendered guidance videos in, GS-DiT videos out (for the ``gsdit generate`` CLI).
 
 ``load_pipeline`` picks device, dtype and memory options; ``generate_from_guidance`` runs the pipeline on
-each guidance video in turn and returns uint8 frames.
+each guidance video in turn and returns uint8 frames. Both check their options first
+(:mod:`gsdit.dit.checks`): a CUDA device that is not there, a checkpoint path that does not exist or a hub
+id while offline fail in one line before anything is loaded; ``check_generate_options`` does all of it for
+a caller that has work to do before loading (``gsdit generate`` renders first).
 """
 
 from __future__ import annotations
@@ -12,9 +15,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from gsdit.dit.checkpoint import dtype_kwargs
+from gsdit.dit.checks import check_device, check_generate_options, check_sampling, resolve_dit_source
 from gsdit.errors import InputError
 
-__all__ = ["OFFLOAD_MODES", "load_pipeline", "generate_from_guidance"]
+__all__ = ["OFFLOAD_MODES", "load_pipeline", "generate_from_guidance", "check_generate_options"]
 
 logger = logging.getLogger(__name__)
 
@@ -36,16 +41,11 @@ def load_pipeline(
     offload: "none" (all on ``device``), "model" (model CPU offload) or "sequential" (sequential CPU
     offload); the offload modes need CUDA.
     """
-    from gsdit.dit.checkpoint import dtype_kwargs
-    from gsdit.dit.pipeline import GSDiTPipeline
+    from gsdit.dit.pipeline import GSDiTPipeline  # imports diffusers (seconds): only when loading
 
     if offload not in OFFLOAD_MODES:
         raise InputError(f"offload must be one of {OFFLOAD_MODES}, got {offload!r}")
-    device = (
-        torch.device(device)
-        if device is not None
-        else torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    )
+    device = check_device(device)
     if isinstance(dtype, str):
         try:
             dtype = {"float32": torch.float32, "bfloat16": torch.bfloat16, "float16": torch.float16}[dtype]
@@ -54,11 +54,9 @@ def load_pipeline(
     dtype = dtype or (torch.bfloat16 if device.type == "cuda" else torch.float32)
     if offload != "none" and device.type != "cuda":
         raise InputError(f"offload={offload!r} needs a CUDA device, got {device}")
-    p = Path(dit_path)
-    if not p.exists() and ("/" not in str(dit_path) or str(dit_path).startswith((".", "/"))):
-        raise InputError(f"dit checkpoint {dit_path} does not exist")
+    source = resolve_dit_source(dit_path, "dit checkpoint")
     try:
-        pipe = GSDiTPipeline.from_pretrained(str(dit_path), base_model=base_model, **dtype_kwargs(dtype))
+        pipe = GSDiTPipeline.from_pretrained(source, base_model=base_model, **dtype_kwargs(dtype))
     except (OSError, ValueError) as e:
         raise InputError(f"cannot load a GS-DiT / CogVideoX pipeline from {dit_path}: {e}") from None
     if offload == "model":
@@ -96,6 +94,7 @@ def generate_from_guidance(
     generator seeded ``seed + i``. ``pipe``: an already loaded pipeline (then ``dit_path`` and the loading
     options are ignored).
     """
+    check_sampling(num_inference_steps, guidance_scale, ("num_inference_steps", "guidance_scale"))
     if not isinstance(guidance_videos, list | tuple) or not guidance_videos:
         raise InputError("guidance_videos must be a non-empty list of [F, H, W, 3] uint8 arrays")
     for i, v in enumerate(guidance_videos):

@@ -13,9 +13,12 @@ Two sources write the layout of :mod:`gsdit.dit.data` (``NAME/video.mp4``, ``NAM
   (``"depth"``). Scene seeds come from the training range (:data:`DIT_PAIRS_BASE_SEED` + i), never from
   the held-out evaluation seeds.
 - :func:`build_clip_pairs`: the user's clips ``CLIPS/NAME/video.mp4`` + ``depth.npz``/``depth.npy``
-  (+ ``caption.txt``), fields from per-frame depth lifting (tracks once D3D-PT lands).
+  (+ ``caption.txt``), fields from per-frame depth lifting of the given depth (``field.from_depth``); no
+  tracker runs here, so these guidance videos show each frame's own content, not frame 0's carried along
+  tracks.
 
-Rendering with the clip's own cameras is the identity relative trajectory (``static``).
+Rendering with the clip's own cameras is the identity relative trajectory (``static``). Both check the frame
+count (8k+1) and size (positive multiples of 16) that training accepts before writing anything.
 """
 
 from __future__ import annotations
@@ -26,8 +29,16 @@ from pathlib import Path
 
 import numpy as np
 
+from gsdit.camera import make_trajectory
 from gsdit.core.seeds import DIT_PAIRS_BASE_SEED, check_train_seeds
+from gsdit.depth import load_depth
+from gsdit.dit.checks import check_frames, check_size
 from gsdit.errors import InputError
+from gsdit.field import from_depth, from_tracks, render_field
+from gsdit.io.atomic import atomic_dir
+from gsdit.io.video import load_clip, write_video
+from gsdit.synth import make_scene, render_scene
+from gsdit.synth.groundtruth import dense_tracks
 
 __all__ = ["build_synth_pairs", "build_clip_pairs", "render_pair_guidance"]
 
@@ -36,17 +47,11 @@ log = logging.getLogger(__name__)
 
 def render_pair_guidance(field, num_frames: int, backend: str = "auto") -> np.ndarray:  # [T, H, W, 3] uint8
     """The field rendered with the clip's own cameras (identity offsets)."""
-    from gsdit.camera import make_trajectory
-    from gsdit.field import render_field
-
     traj = make_trajectory("static", num_frames, field.K, field.image_size[1], field.image_size[0])
     return render_field(field, traj, backend=backend).rgb_uint8()
 
 
 def _write_pair(out_dir: Path, name: str, video: np.ndarray, guidance: np.ndarray, caption: str, fps: float):
-    from gsdit.io.atomic import atomic_dir
-    from gsdit.io.video import write_video
-
     with atomic_dir(out_dir / name) as tmp:
         write_video(tmp / "video.mp4", video, fps, crf=12)
         write_video(tmp / "guidance.mp4", guidance, fps, crf=12)
@@ -73,14 +78,12 @@ def build_synth_pairs(
     on_pair: Callable[[int], None] | None = None,
 ) -> Path:
     """Write ``num`` synthetic pairs (resumable: finished pairs are kept)."""
-    from gsdit.field import from_depth, from_tracks
-    from gsdit.synth import make_scene, render_scene
-    from gsdit.synth.groundtruth import dense_tracks
-
     if field_from not in ("tracks", "depth"):
         raise InputError(f"field_from must be 'tracks' or 'depth', got {field_from!r}")
     if num <= 0:
         raise InputError(f"num must be positive, got {num}")
+    check_frames(frames, "--frames")
+    check_size(height, width, "--size")
     check_train_seeds(base_seed, num)
     out_dir = Path(out_dir)
     for i in range(num):
@@ -117,10 +120,9 @@ def build_clip_pairs(
     on_pair: Callable[[int], None] | None = None,
 ) -> Path:
     """Pairs from ``CLIPS/NAME/video.mp4`` (or a frame folder ``NAME/frames``) + ``NAME/depth.npz|npy``."""
-    from gsdit.depth import load_depth
-    from gsdit.field import from_depth
-    from gsdit.io.video import load_clip
-
+    check_frames(frames, "--frames")
+    if size is not None:
+        check_size(size[0], size[1], "--size")
     clips_dir, out_dir = Path(clips_dir), Path(out_dir)
     if not clips_dir.is_dir():
         raise InputError(f"clips folder not found: {clips_dir}")
@@ -137,6 +139,8 @@ def build_clip_pairs(
             clip = load_clip(video, max_frames=frames, size=size)
             if clip.num_frames != frames:
                 raise InputError(f"{video}: has {clip.num_frames} frames, GS-DiT pairs need {frames}")
+            if size is None:
+                check_size(clip.height, clip.width, f"{video}: frame size (pass --size)")
             clip = clip.with_(depth=load_depth(depth, clip, progress=False))
             field = from_depth(clip.frames, clip.depth, clip.K)
             caption = (src / "caption.txt").read_text().strip() if (src / "caption.txt").exists() else ""

@@ -12,11 +12,15 @@ load) is proven with components of CogVideoX's architecture at toy sizes: a 1–
 from __future__ import annotations
 
 import dataclasses
+import json
 import string
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+
+from gsdit.dit.widen import widen_patch_embed
+from gsdit.io.atomic import atomic_dir
 
 __all__ = [
     "TinySpec",
@@ -147,8 +151,6 @@ def save_tiny_base(out_dir: str | Path, spec: TinySpec = TinySpec(), seed: int =
     """Save tiny base components as a diffusers ``CogVideoXPipeline`` directory (a real base's layout)."""
     from diffusers import CogVideoXPipeline
 
-    from gsdit.io.atomic import atomic_dir
-
     out_dir = Path(out_dir)
     with atomic_dir(out_dir) as tmp:
         CogVideoXPipeline(**tiny_components(spec, seed)).save_pretrained(tmp)
@@ -158,9 +160,7 @@ def save_tiny_base(out_dir: str | Path, spec: TinySpec = TinySpec(), seed: int =
 
 def save_tiny_gsdit(out_dir: str | Path, spec: TinySpec = TinySpec(), seed: int = 0) -> Path:
     """Save a complete tiny GS-DiT pipeline (transformer widened by the latent channels, zero-initialised)."""
-    from gsdit.dit.pipeline import GSDiTPipeline
-    from gsdit.dit.widen import widen_patch_embed
-    from gsdit.io.atomic import atomic_dir
+    from gsdit.dit.pipeline import GSDiTPipeline  # imports diffusers (seconds): only when saving one
 
     parts = tiny_components(spec, seed)
     widen_patch_embed(parts["transformer"], extra_channels=spec.latent_channels)
@@ -171,6 +171,4 @@ def save_tiny_gsdit(out_dir: str | Path, spec: TinySpec = TinySpec(), seed: int 
 
 
 def _spec_json(spec: TinySpec) -> str:
-    import json
-
     return json.dumps(dataclasses.asdict(spec), indent=2)

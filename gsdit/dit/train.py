@@ -26,148 +26,74 @@ Run folder::
     RUN/final_eval.json                   loss of final/ on fixed (t, noise) with the guidance vs. zeroed
     RUN/sample.mp4                        [guidance | generated | original] of the first sample
 
+The run folder and its checkpoints are :mod:`gsdit.dit.train_state`; final/, the eval and the sample are
+:mod:`gsdit.dit.train_export`. Every config field is checked (:func:`gsdit.dit.config.validate`) and the data
+found before anything is written.
+
 Resuming (``resume=RUN`` or a checkpoint folder) restores everything a step depends on: weights, optimiser
 and LR-scheduler state, EMA, RNG states and the data position. Noise, timesteps, posterior draws and caption
 dropout come from a generator seeded by (seed, process, micro-step) and the data order is a function of
-(seed, epoch), so the resumed run's next losses equal those of an uninterrupted run.
+(seed, epoch), so the resumed run's next losses equal those of an uninterrupted run. A run folder resumes
+from its newest intact checkpoint (a truncated newer one is skipped with a warning).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import json
 import logging
 import math
-import shutil
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
-from gsdit.dit.config import TrainConfig, dump_config, load_config
+from gsdit.dit.checkpoint import load_gsdit_transformer, read_meta
+from gsdit.dit.checks import looks_like_path
+from gsdit.dit.config import PRESETS, TrainConfig, dump_config, field_help, load_config
+from gsdit.dit.data import (
+    CachedGuidanceDataset,
+    EpochSampler,
+    list_samples,
+    prepare_dataset,
+    read_manifest,
+    write_synthetic_pairs,
+)
+from gsdit.dit.guidance import sample_video_latents
+from gsdit.dit.model import (
+    add_noise,
+    diffusion_loss,
+    gsdit_forward,
+    pad_front,
+    rotary_embeddings,
+    temporal_padding,
+)
+from gsdit.dit.tiny import TinySpec, save_tiny_base
+from gsdit.dit.train_export import components_source, export_final, final_eval, final_sample, load_scheduler
+from gsdit.dit.train_state import (
+    TrainState,
+    check_resume_config,
+    load_run_state,
+    resolve_run,
+    save_checkpoint,
+)
 from gsdit.errors import InputError
+from gsdit.io.atomic import atomic_path
 from gsdit.utils.curves import plot_curves
 from gsdit.utils.overrides import parse_overrides
 
-__all__ = ["train_dit", "resolve_run", "plot_loss_curve", "main"]
+__all__ = ["train_dit", "plot_loss_curve", "main"]
 
 logger = logging.getLogger(__name__)
 
 _CSV_FIELDS = ["step", "loss", "lr", "grad_norm", "elapsed_s", "samples_per_s"]
 
 
-class _TrainState:
-    """Position of the run, saved with each checkpoint as JSON (:func:`_save_run_state`)."""
-
-    def __init__(self) -> None:
-        self.global_step = 0  # optimiser steps done
-        self.micro_step = 0  # micro-batches done (per process)
-
-    def state_dict(self) -> dict:
-        return {"global_step": self.global_step, "micro_step": self.micro_step}
-
-    def load_state_dict(self, d: dict) -> None:
-        self.global_step, self.micro_step = int(d["global_step"]), int(d["micro_step"])
-
-
-STATE_FILE = "train_state.json"  # position of the run (+ the EMA's scalars), per checkpoint
-EMA_FILE = "ema.safetensors"  # the EMA's shadow parameters
-
-
-def _save_run_state(folder: Path, state: _TrainState, ema) -> None:
-    """The run position and the EMA beside accelerate's state, as JSON and safetensors (no pickle).
-
-    accelerate pickles objects registered with ``register_for_checkpointing`` and reads them back with
-    ``weights_only=False``; keeping them out of it means resuming never unpickles anything (accelerate
-    reads its own files with ``weights_only=True``).
-    """
-    from safetensors.torch import save_file
-
-    doc = {"format": "gsdit-dit-train-state", "version": 1, **state.state_dict()}
-    if ema is not None:
-        sd = dict(ema.state_dict())
-        shadow = sd.pop("shadow_params")
-        save_file(
-            {f"shadow.{i:05d}": t.detach().cpu().contiguous() for i, t in enumerate(shadow)},
-            folder / EMA_FILE,
-        )
-        doc["ema"] = sd
-    (folder / STATE_FILE).write_text(json.dumps(doc, indent=1) + "\n")
-
-
-def _load_run_state(folder: Path, state: _TrainState, ema, device) -> None:
-    """Inverse of :func:`_save_run_state`; a one-line :class:`InputError` if the files are not there."""
-    from safetensors.torch import load_file
-
-    f = folder / STATE_FILE
-    if not f.is_file():
-        raise InputError(
-            f"resume: {folder} has no {STATE_FILE} (a checkpoint of an older gsdit, whose run state is "
-            "pickled; it is not resumed, to avoid unpickling)"
-        )
-    try:
-        doc = json.loads(f.read_text())
-        state.load_state_dict(doc)
-    except (ValueError, KeyError, TypeError) as e:
-        raise InputError(f"resume: cannot read {f} ({type(e).__name__}: {e})") from None
-    if ema is None:
-        return
-    if "ema" not in doc or not (folder / EMA_FILE).is_file():
-        raise InputError(f"resume: {folder} holds no EMA state, but ema is on")
-    tensors = load_file(str(folder / EMA_FILE))
-    shadow = [tensors[f"shadow.{i:05d}"].to(device) for i in range(len(tensors))]
-    if len(shadow) != len(ema.shadow_params) or any(
-        a.shape != b.shape for a, b in zip(shadow, ema.shadow_params, strict=True)
-    ):
-        raise InputError(f"resume: {folder / EMA_FILE} does not match the model's parameters")
-    ema.load_state_dict({**doc["ema"], "shadow_params": shadow})
-
-
 def _step_generator(seed: int, process: int, micro_step: int) -> torch.Generator:
     """The generator of one micro-step: a pure function of (seed, process, micro_step)."""
     return torch.Generator().manual_seed((seed * 1_000_003 + process * 7_919 + micro_step) % (2**63))
-
-
-def resolve_run(cfg: TrainConfig) -> tuple[Path, Path | None]:
-    """(run folder, checkpoint to resume or None) of a config."""
-    if cfg.resume:
-        p = Path(cfg.resume)
-        if p.name.startswith("checkpoint-") and p.is_dir():
-            return p.parent.parent, p
-        ckpts = sorted((p / "checkpoints").glob("checkpoint-*")) if (p / "checkpoints").is_dir() else []
-        ckpts = [c for c in ckpts if not c.name.endswith(".partial")]
-        if not ckpts:
-            raise InputError(f"resume={cfg.resume}: no checkpoints/checkpoint-* folder there")
-        return p, ckpts[-1]
-    name = cfg.run_name or f"{cfg.preset_name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    run = Path(cfg.output_dir) / name
-    if (run / "checkpoints").is_dir() and any((run / "checkpoints").iterdir()):
-        raise InputError(f"run folder {run} already has checkpoints; pass resume={run} to continue it")
-    return run, None
-
-
-def _components_source(base: str) -> str:
-    """Where the VAE / T5 / tokenizer / scheduler of a base or GS-DiT checkpoint live."""
-    from gsdit.dit.checkpoint import read_meta
-
-    meta = read_meta(base)
-    if meta is not None and not (Path(base) / "model_index.json").is_file():
-        if meta.base_model is None:
-            raise InputError(f"{base}: transformer-only GS-DiT checkpoint without base_model")
-        return meta.base_model
-    return base
-
-
-def _load_scheduler(source: str):
-    import diffusers
-
-    cfg = diffusers.CogVideoXDDIMScheduler.load_config(source, subfolder="scheduler")
-    cls = getattr(diffusers, cfg.get("_class_name", "CogVideoXDDIMScheduler"))
-    return cls.from_pretrained(source, subfolder="scheduler")
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -178,8 +104,6 @@ def _read_csv(path: Path) -> list[dict]:
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    from gsdit.io.atomic import atomic_path
-
     with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=_CSV_FIELDS)
         w.writeheader()
@@ -221,14 +145,23 @@ def _check_inputs(cfg: TrainConfig) -> None:
         raise InputError(f"cache_dir {cfg.cache_dir} holds no manifest.json and no data_dir is given")
     if cfg.base_model is not None and cfg.data_dir is None and not has_cache and cfg.resume is None:
         raise InputError("no data: set data_dir (samples) or cache_dir (a prepare_dataset cache)")
-    if cfg.base_model and cfg.base_model.startswith(("/", ".")) and not Path(cfg.base_model).exists():
-        raise InputError(f"base_model {cfg.base_model} does not exist")
+    if cfg.base_model and looks_like_path(cfg.base_model) and not Path(cfg.base_model).expanduser().exists():
+        raise InputError(
+            f"base_model {cfg.base_model} does not exist (a local folder, or a hub id owner/name)"
+        )
+    if has_cache:
+        _check_cache(cfg, read_manifest(cfg.cache_dir))
+    if cfg.data_dir is not None:
+        list_samples(cfg.data_dir, need_guidance=cfg.guidance_source == "render")
+    elif cfg.base_model is None and not has_cache and cfg.synthetic_samples < cfg.train_batch_size:
+        raise InputError(
+            f"synthetic_samples={cfg.synthetic_samples} cannot fill a batch of train_batch_size="
+            f"{cfg.train_batch_size}"
+        )
 
 
 def _prepare_data(cfg: TrainConfig, run: Path, base: str, accelerator) -> Path:
     """The latent cache of the run, made on the main process if missing."""
-    from gsdit.dit.data import prepare_dataset, write_synthetic_pairs
-
     cache = Path(cfg.cache_dir) if cfg.cache_dir else run / "cache"
     if accelerator.is_main_process:
         pairs = Path(cfg.data_dir) if cfg.data_dir else None
@@ -247,7 +180,7 @@ def _prepare_data(cfg: TrainConfig, run: Path, base: str, accelerator) -> Path:
             prepare_dataset(
                 pairs,
                 cache,
-                _components_source(base),
+                components_source(base),
                 height=cfg.height,
                 width=cfg.width,
                 num_frames=cfg.num_frames,
@@ -292,18 +225,6 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     from diffusers.optimization import get_scheduler
     from diffusers.training_utils import EMAModel
 
-    from gsdit.dit.checkpoint import load_gsdit_transformer
-    from gsdit.dit.data import CachedGuidanceDataset, EpochSampler
-    from gsdit.dit.guidance import sample_video_latents
-    from gsdit.dit.model import (
-        add_noise,
-        diffusion_loss,
-        gsdit_forward,
-        pad_front,
-        rotary_embeddings,
-        temporal_padding,
-    )
-
     cfg = load_config(config, overrides)
     _check_inputs(cfg)
 
@@ -316,7 +237,7 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     run, resume_from = resolve_run(cfg)
     run = Path(broadcast_object_list([str(run)])[0]) if accelerator.num_processes > 1 else run
     if resume_from is not None:
-        _check_resume_config(cfg, run)
+        check_resume_config(cfg, run)
     if accelerator.distributed_type == DistributedType.FSDP and cfg.ema:
         raise InputError("ema=True is not supported with FSDP (parameters are sharded); use DDP or ZeRO-2")
     if accelerator.is_main_process:
@@ -327,8 +248,6 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
 
     # 2. Base model: a given one, or tiny random components made by this run
     if cfg.base_model is None:
-        from gsdit.dit.tiny import TinySpec, save_tiny_base
-
         base = str(run / "base")
         if accelerator.is_main_process and not (run / "base" / "model_index.json").is_file():
             spec = TinySpec(
@@ -361,8 +280,6 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     )
 
     # 4. Model (widened, zero-initialised guidance weights), optimiser, LR schedule, EMA
-    from gsdit.dit.checkpoint import read_meta
-
     transformer, meta = load_gsdit_transformer(base)
     if read_meta(base) is not None and meta.guidance_encoding != cfg.guidance_encoding:
         raise InputError(
@@ -370,7 +287,7 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
             f"config says {cfg.guidance_encoding!r}"
         )
     meta.guidance_encoding = cfg.guidance_encoding
-    scheduler = _load_scheduler(_components_source(base))
+    scheduler = load_scheduler(components_source(base))
     transformer.train()
     if cfg.gradient_checkpointing:
         transformer.enable_gradient_checkpointing()
@@ -386,7 +303,7 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     transformer, optimizer, loader, lr_scheduler = accelerator.prepare(
         transformer, optimizer, loader, lr_scheduler
     )
-    state = _TrainState()
+    state = TrainState()
     if ema is not None:
         ema.to(accelerator.device)
 
@@ -395,8 +312,18 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     rows: list[dict] = []
     if resume_from is not None:
         logger.info("resuming from %s", resume_from)
-        accelerator.load_state(str(resume_from))
-        _load_run_state(resume_from, state, ema, accelerator.device)
+        try:
+            accelerator.load_state(str(resume_from))
+        except (
+            OSError,
+            RuntimeError,
+            ValueError,
+            KeyError,
+            EOFError,
+        ) as e:  # a damaged or foreign checkpoint
+            why = " ".join(f"{type(e).__name__}: {e}".split())[:300]
+            raise InputError(f"resume: cannot load checkpoint {resume_from} ({why})") from None
+        load_run_state(resume_from, state, ema, accelerator.device)
         rows = [r for r in _read_csv(log_csv) if int(r["step"]) <= state.global_step]
     if accelerator.is_main_process:
         _write_csv(log_csv, rows)
@@ -496,13 +423,13 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
                         tb.add_scalar("train/loss", step_loss, state.global_step)
                         tb.add_scalar("train/lr", float(row["lr"]), state.global_step)
             if state.global_step % cfg.checkpointing_steps == 0 or state.global_step == cfg.max_train_steps:
-                _save_checkpoint(accelerator, run, state, ema, cfg.checkpoints_total_limit)
+                save_checkpoint(accelerator, run, state, ema, cfg.checkpoints_total_limit)
             if state.global_step >= cfg.max_train_steps:
                 done = True
                 break
             if cfg.stop_after_steps is not None and state.global_step - start_step >= cfg.stop_after_steps:
                 if state.global_step % cfg.checkpointing_steps:
-                    _save_checkpoint(accelerator, run, state, ema, cfg.checkpoints_total_limit)
+                    save_checkpoint(accelerator, run, state, ema, cfg.checkpoints_total_limit)
                 logger.info(
                     "stopping at step %d (stop_after_steps); resume=%s continues", state.global_step, run
                 )
@@ -515,12 +442,12 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     accelerator.wait_for_everyone()
     full_state = accelerator.get_state_dict(transformer)
     if accelerator.is_main_process:
-        export = _export(cfg, run, accelerator.unwrap_model(transformer), full_state, ema, meta, base)
+        export = export_final(cfg, run, accelerator.unwrap_model(transformer), full_state, ema, meta, base)
         if _read_csv(log_csv):
             plot_loss_curve(log_csv, run / "loss_curve.png", title=f"GS-DiT {run.name}")
-        _final_eval(run, export, dataset, scheduler, n_pad, rotary_embeddings, device)
+        final_eval(run, export, dataset, scheduler, n_pad, rotary_embeddings, device)
         if cfg.final_sample:
-            _final_sample(cfg, run, export, base)
+            final_sample(cfg, run, export, base)
         if tb is not None:
             tb.close()
         logger.info("run %s done in %.1f s", run, time.time() - t_start)
@@ -529,159 +456,8 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     return run
 
 
-def _check_resume_config(cfg: TrainConfig, run: Path) -> None:
-    """A resumed run must keep everything its trajectory depends on (RESUMABLE_CHANGES may differ)."""
-    from gsdit.dit.config import RESUMABLE_CHANGES
-
-    saved_file = run / "config.yaml"
-    if not saved_file.is_file():
-        return
-    saved = load_config(saved_file)
-    diff = {
-        f.name: (getattr(saved, f.name), getattr(cfg, f.name))
-        for f in dataclasses.fields(TrainConfig)
-        if f.name not in RESUMABLE_CHANGES and getattr(saved, f.name) != getattr(cfg, f.name)
-    }
-    if diff:
-        raise InputError(f"resume={run}: config differs from the run's config.yaml (run, now): {diff}")
-
-
-def _save_checkpoint(accelerator, run: Path, state: _TrainState, ema, limit: int | None) -> None:
-    """accelerate state and :func:`_save_run_state` into checkpoints/checkpoint-STEP, written under a
-    .partial name then renamed."""
-    step = state.global_step
-    ckpts = run / "checkpoints"
-    final = ckpts / f"checkpoint-{step:07d}"
-    tmp = ckpts / f"checkpoint-{step:07d}.partial"
-    if accelerator.is_main_process:
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-    accelerator.wait_for_everyone()
-    accelerator.save_state(str(tmp))
-    if accelerator.is_main_process:
-        _save_run_state(tmp, state, ema)
-    accelerator.wait_for_everyone()
-    if accelerator.is_main_process:
-        shutil.rmtree(final, ignore_errors=True)
-        tmp.rename(final)
-        if limit is not None:
-            for old in sorted(p for p in ckpts.glob("checkpoint-*") if not p.name.endswith(".partial"))[
-                :-limit
-            ]:
-                shutil.rmtree(old, ignore_errors=True)
-        logger.info("saved %s", final)
-    accelerator.wait_for_everyone()
-
-
-def _export(cfg: TrainConfig, run: Path, unwrapped, full_state: dict, ema, meta, base: str):
-    """Write RUN/final (EMA weights if kept); returns the exported transformer."""
-    from diffusers import CogVideoXTransformer3DModel
-
-    from gsdit.dit.checkpoint import write_meta
-    from gsdit.dit.widen import install_guidance_projection
-    from gsdit.io.atomic import atomic_dir
-
-    export = CogVideoXTransformer3DModel.from_config(unwrapped.config)
-    install_guidance_projection(export, meta.base_in_channels)
-    export.load_state_dict({k: v.detach().float().cpu() for k, v in full_state.items()}, strict=True)
-    if ema is not None:
-        ema.copy_to(export.parameters())
-    export.eval()
-    meta = dataclasses.replace(meta, base_model=_components_source(base))
-    with atomic_dir(run / "final") as tmp:
-        if cfg.export_full_pipeline:
-            pipe = _pipeline_with(export, base, cfg.guidance_encoding)
-            pipe.gsdit_meta = dataclasses.replace(meta)
-            pipe.save_pretrained(tmp)
-        else:
-            export.save_pretrained(tmp / "transformer")
-            write_meta(tmp, meta)
-    return export
-
-
-@torch.no_grad()
-def _final_eval(
-    run: Path, transformer, dataset, scheduler, n_pad: int, rotary_fn, device, n: int = 8
-) -> dict:
-    """Does the model use the render? Loss on up to ``n`` clips at fixed t and noise, with the cached guidance
-    and with the guidance latents zeroed; written to RUN/final_eval.json."""
-    from gsdit.dit.guidance import sample_video_latents
-    from gsdit.dit.model import add_noise, diffusion_loss, gsdit_forward, pad_front
-
-    tr = transformer.to(device).eval()
-    scaling = float(dataset.manifest["scaling_factor"])
-    steps = torch.tensor([100, 300, 500, 700, 900])
-    a_t = scheduler.alphas_cumprod.to(torch.float32)[steps].to(device)
-    pred_type = scheduler.config.prediction_type
-    losses = {"guidance": [], "zero_guidance": []}
-    for i in range(min(n, len(dataset))):
-        item = dataset[i]
-        x0 = pad_front(sample_video_latents(item["posterior"][None].float(), scaling, sample=False), n_pad)
-        x0 = x0.expand(len(steps), *x0.shape[1:]).to(device)
-        g = pad_front(item["guidance"][None].float(), n_pad).expand(len(steps), *x0.shape[1:]).to(device)
-        text = item["prompt_embeds"][None].float().expand(len(steps), -1, -1).to(device)
-        noise = torch.randn(x0.shape, generator=torch.Generator().manual_seed(i)).to(device)
-        z_t = add_noise(x0, noise, a_t)
-        rot = rotary_fn(tr.config, x0.shape[1], x0.shape[3], x0.shape[4], device=device)
-        for key, guide in (("guidance", g), ("zero_guidance", torch.zeros_like(g))):
-            pred = gsdit_forward(tr, z_t, guide, text, steps.to(device), rot)
-            losses[key].append(diffusion_loss(pred, x0, noise, z_t, a_t, pred_type).mean().item())
-    result = {k: float(np.mean(v)) for k, v in losses.items()}
-    result.update(timesteps=steps.tolist(), clips=len(losses["guidance"]))
-    (run / "final_eval.json").write_text(json.dumps(result, indent=2) + "\n")
-    logger.info("final eval loss: %s", result)
-    return result
-
-
-def _pipeline_with(transformer, base: str, guidance_encoding: str):
-    from diffusers import AutoencoderKLCogVideoX
-    from transformers import AutoTokenizer, T5EncoderModel
-
-    from gsdit.dit.pipeline import GSDiTPipeline
-
-    src = _components_source(base)
-    return GSDiTPipeline(
-        vae=AutoencoderKLCogVideoX.from_pretrained(src, subfolder="vae"),
-        text_encoder=T5EncoderModel.from_pretrained(src, subfolder="text_encoder"),
-        tokenizer=AutoTokenizer.from_pretrained(src, subfolder="tokenizer"),
-        transformer=transformer,
-        scheduler=_load_scheduler(src),
-        guidance_encoding=guidance_encoding,
-    )
-
-
-def _final_sample(cfg: TrainConfig, run: Path, transformer, base: str) -> None:
-    """[guidance | generated | original] of the first training clip, when its pixels are at hand."""
-    from gsdit.dit.data import crop_resize, list_samples
-    from gsdit.io.video import read_video, write_video
-
-    pairs = Path(cfg.data_dir) if cfg.data_dir else run / "data"
-    if cfg.guidance_source != "render" or not pairs.is_dir():
-        logger.info("no pixel guidance at hand: skipping the final sample")
-        return
-    sample = list_samples(pairs)[0]
-    guide, fps = read_video(sample / "guidance.mp4", max_frames=cfg.num_frames)
-    video, _ = read_video(sample / "video.mp4", max_frames=cfg.num_frames)
-    guide, video = crop_resize(guide, cfg.height, cfg.width), crop_resize(video, cfg.height, cfg.width)
-    pipe = _pipeline_with(transformer, base, cfg.guidance_encoding)
-    pipe.set_progress_bar_config(disable=True)
-    if torch.cuda.is_available():
-        pipe.enable_model_cpu_offload()
-    caption = (sample / "caption.txt").read_text().strip()
-    out = pipe(
-        guide,
-        prompt=caption,
-        num_inference_steps=cfg.sample_steps,
-        generator=torch.Generator().manual_seed(cfg.seed),
-    ).frames[0]
-    gen = (np.clip(out, 0, 1) * 255).round().astype(np.uint8)
-    write_video(run / "sample.mp4", np.concatenate([guide, gen, video], axis=2), fps=fps)
-
-
 def main(argv: list[str] | None = None) -> int:
     """``python -m gsdit.dit.train --config PRESET|FILE [--set field=value ...]`` (also under accelerate)."""
-    from gsdit.dit.config import PRESETS, field_help
-
     parser = argparse.ArgumentParser(
         prog="python -m gsdit.dit.train",
         description="Train GS-DiT. Fields (--set NAME=VALUE):\n"
