@@ -34,6 +34,10 @@ except ImportError:  # running from a checkout without `pip install -e .`
 
 import torch
 
+from gsdit.dit.model import add_noise, diffusion_loss, gsdit_forward
+from gsdit.dit.tiny import COGVIDEOX_2B_SCHEDULER, tiny_tokenizer
+from gsdit.dit.widen import widen_patch_embed
+
 log = logging.getLogger("dit_gpu")
 
 # CogVideoX-2b transformer/config.json (diffusers layout)
@@ -144,8 +148,6 @@ def build_transformer(cfg: dict, device, dtype=torch.float32):
 
 def widen_exactness(base, device, lat, text_len, text_dim) -> dict:
     """torch.equal(base(z), widened([z, g])) in bf16 at full size."""
-    from gsdit.dit.model import gsdit_forward
-    from gsdit.dit.widen import widen_patch_embed
 
     wide = widen_patch_embed(copy.deepcopy(base), extra_channels=16)
     g = torch.Generator(device).manual_seed(0)
@@ -164,9 +166,6 @@ def widen_exactness(base, device, lat, text_len, text_dim) -> dict:
 def train_step(tr, device, lat, text_len, text_dim, steps: int, dry: bool) -> dict:
     """train_dit's step: fp32 master weights, bf16 autocast, gradient checkpointing, AdamW."""
     from diffusers import CogVideoXDDIMScheduler
-
-    from gsdit.dit.model import add_noise, diffusion_loss, gsdit_forward
-    from gsdit.dit.tiny import COGVIDEOX_2B_SCHEDULER
 
     sched = CogVideoXDDIMScheduler(**COGVIDEOX_2B_SCHEDULER)
     tr.train()
@@ -208,7 +207,6 @@ def train_step(tr, device, lat, text_len, text_dim, steps: int, dry: bool) -> di
 
 def denoise_step(tr, device, lat, text_len, text_dim, dtype) -> dict:
     """One CFG denoising step (batch 2) in inference dtype."""
-    from gsdit.dit.model import gsdit_forward
 
     tr.eval().to(dtype)
     g = torch.Generator(device).manual_seed(2)
@@ -255,9 +253,7 @@ def pipeline_memory(tr, device, sizes: dict, dtype, dry: bool, modes: list[str])
     import numpy as np
     from diffusers import AutoencoderKLCogVideoX, CogVideoXDDIMScheduler
 
-    from gsdit.dit.pipeline import GSDiTPipeline
-    from gsdit.dit.tiny import COGVIDEOX_2B_SCHEDULER, tiny_tokenizer
-    from gsdit.dit.widen import widen_patch_embed
+    from gsdit.dit.pipeline import GSDiTPipeline  # imports diffusers (seconds)
 
     t0 = time.perf_counter()
     te = build_t5(sizes["t5"], device, dtype)
@@ -371,7 +367,6 @@ def main(argv: list[str] | None = None) -> int:
         torch.cuda.empty_cache()
 
     # 2. Training step (fp32 master weights, bf16 autocast, gradient checkpointing)
-    from gsdit.dit.widen import widen_patch_embed
 
     tr = widen_patch_embed(build_transformer(tcfg, device, torch.float32), extra_channels=16)
     result["train_step"] = train_step(tr, device, lat, text_len, text_dim, args.train_steps, dry)

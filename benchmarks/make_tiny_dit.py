@@ -18,10 +18,10 @@ try:
 except ImportError:  # running from a checkout without `pip install -e .`
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from gsdit.dit.tiny import TinySpec, save_tiny_gsdit
+
 
 def main(argv: list[str] | None = None) -> int:
-    from gsdit.dit.tiny import TinySpec, save_tiny_gsdit
-
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )

@@ -43,7 +43,7 @@ def check_frames(num_frames: int, what: str = "num_frames") -> int:
     """``num_frames`` if it is 8k+1 (1, 9, 17, …, 49), else an :class:`InputError` naming ``what``."""
     integral = isinstance(num_frames, numbers.Integral) and not isinstance(num_frames, bool)
     if not integral or num_frames < 1 or (num_frames - 1) % 8:
-        near = 8 * max(0, (int(num_frames) - 1) // 8) + 1 if integral else 49
+        near = max(9, 8 * round((int(num_frames) - 1) / 8) + 1) if integral else 49
         raise InputError(f"{what} must be 8k+1 frames (9, 17, ..., 49), got {num_frames!r}: try {near}")
     return num_frames
 

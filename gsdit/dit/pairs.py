@@ -40,9 +40,17 @@ from gsdit.io.video import load_clip, write_video
 from gsdit.synth import make_scene, render_scene
 from gsdit.synth.groundtruth import dense_tracks
 
-__all__ = ["build_synth_pairs", "build_clip_pairs", "render_pair_guidance"]
+__all__ = ["check_pairs_options", "build_synth_pairs", "build_clip_pairs", "render_pair_guidance"]
 
 log = logging.getLogger(__name__)
+
+
+def check_pairs_options(frames: int, size: tuple[int, int] | None) -> None:
+    """What training will accept, before a pair is rendered: 8k+1 ``frames``, ``size`` (H, W) positive
+    multiples of 16 (None: each clip's own size, checked when it is read)."""
+    check_frames(frames, "--frames")
+    if size is not None:
+        check_size(size[0], size[1], "--size")
 
 
 def render_pair_guidance(field, num_frames: int, backend: str = "auto") -> np.ndarray:  # [T, H, W, 3] uint8
@@ -82,8 +90,7 @@ def build_synth_pairs(
         raise InputError(f"field_from must be 'tracks' or 'depth', got {field_from!r}")
     if num <= 0:
         raise InputError(f"num must be positive, got {num}")
-    check_frames(frames, "--frames")
-    check_size(height, width, "--size")
+    check_pairs_options(frames, (height, width))
     check_train_seeds(base_seed, num)
     out_dir = Path(out_dir)
     for i in range(num):
@@ -120,9 +127,7 @@ def build_clip_pairs(
     on_pair: Callable[[int], None] | None = None,
 ) -> Path:
     """Pairs from ``CLIPS/NAME/video.mp4`` (or a frame folder ``NAME/frames``) + ``NAME/depth.npz|npy``."""
-    check_frames(frames, "--frames")
-    if size is not None:
-        check_size(size[0], size[1], "--size")
+    check_pairs_options(frames, size)
     clips_dir, out_dir = Path(clips_dir), Path(out_dir)
     if not clips_dir.is_dir():
         raise InputError(f"clips folder not found: {clips_dir}")

@@ -189,12 +189,18 @@ def resolve_run(cfg: TrainConfig) -> tuple[Path, Path | None]:
         ckpts = _checkpoints(p)
         if not ckpts:
             raise InputError(f"resume={cfg.resume}: no checkpoints/checkpoint-* folder there")
+        skipped = []
         for c in reversed(ckpts):
             why = checkpoint_problem(c)
             if why is None:
+                for d, reason in skipped:
+                    logger.warning("resume: skipping damaged checkpoint %s (%s)", d, reason)
                 return p, c
-            logger.warning("resume: skipping damaged checkpoint %s (%s)", c, why)
-        raise InputError(f"resume={cfg.resume}: every checkpoint there is damaged (newest: {ckpts[-1].name})")
+            skipped.append((c, why))
+        raise InputError(
+            f"resume={cfg.resume}: every checkpoint there is damaged "
+            f"(newest: {ckpts[-1].name}, {skipped[0][1]})"
+        )
     name = safe_name(cfg.run_name or f"{cfg.preset_name}-{time.strftime('%Y%m%d-%H%M%S')}", "run_name")
     run = Path(cfg.output_dir).expanduser() / name
     if (run / "checkpoints").is_dir() and any((run / "checkpoints").iterdir()):

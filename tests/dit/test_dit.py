@@ -25,9 +25,10 @@ from gsdit.dit.data import (
 from gsdit.dit.guidance import encode_guidance, frames_to_tensor, guidance_frame_indices
 from gsdit.dit.model import add_noise, diffusion_loss, gsdit_forward, rotary_embeddings
 from gsdit.dit.pipeline import GSDiTPipeline
-from gsdit.dit.tiny import TinySpec, save_tiny_base, tiny_components
+from gsdit.dit.tiny import COGVIDEOX_2B_SCHEDULER, TinySpec, save_tiny_base, tiny_components
 from gsdit.dit.widen import GuidancePatchConv2d, GuidancePatchLinear, widen_patch_embed
 from gsdit.errors import InputError
+from gsdit.io.video import read_video
 
 C = TinySpec().latent_channels
 
@@ -249,8 +250,6 @@ def test_pipeline_with_temporal_patches_keeps_the_frame_count():
     Also runs CogVideoX-5b's DPM scheduler (its two-estimate step)."""
     from diffusers import CogVideoXDPMScheduler
 
-    from gsdit.dit.tiny import COGVIDEOX_2B_SCHEDULER
-
     parts = tiny_components(VARIANTS["v1.5"])
     parts["scheduler"] = CogVideoXDPMScheduler(**COGVIDEOX_2B_SCHEDULER)
     widen_patch_embed(parts["transformer"], extra_channels=C)
@@ -376,7 +375,6 @@ def test_prepare_dataset_caches_what_the_pipeline_would_encode(tmp_path, tiny_ba
     assert item["posterior"].shape == (3, 2 * C, 4, 6) and item["guidance"].shape == (3, C, 4, 6)
     assert item["prompt_embeds"].shape == (16, 32) and ds.empty_prompt_embeds.shape == (16, 32)
     # the cached guidance is exactly the pipeline's encoding of the decoded guidance video
-    from gsdit.io.video import read_video
 
     pipe = GSDiTPipeline.from_pretrained(tiny_base)
     guide, _ = read_video(pairs / "clip000" / "guidance.mp4")

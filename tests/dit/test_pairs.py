@@ -5,6 +5,7 @@ import pytest
 
 from gsdit.core.seeds import DIT_PAIRS_BASE_SEED
 from gsdit.dit.pairs import build_synth_pairs
+from gsdit.dit.train import train_dit
 from gsdit.errors import InputError
 from gsdit.io.video import read_video
 
@@ -32,8 +33,6 @@ def test_synth_pairs_carry_frame0_content_along_exact_tracks(tmp_path):
 
 
 def test_train_tiny_dit_on_rendered_pairs(tmp_path):
-    from gsdit.dit.train import train_dit
-
     pairs = build_synth_pairs(tmp_path / "pairs", 2, frames=9, height=64, width=64)
     run = train_dit(
         "tiny-cpu",
