@@ -21,6 +21,8 @@ def parse_overrides(items: list[str], json_values: bool = False) -> dict[str, An
         if "=" not in item:
             raise InputError(f"--set expects FIELD=VALUE, got {item!r}")
         k, v = (x.strip() for x in item.split("=", 1))
+        if not k:
+            raise InputError(f"--set expects FIELD=VALUE with a field name, got {item!r}")
         if json_values:
             try:
                 v = json.loads(v)

@@ -101,6 +101,14 @@ def test_config_bad_field_value_refused_clean(tmp_path, capsys, setting, needle)
     assert_refused(_train(tmp_path, setting), tmp_path, capsys, needle)
 
 
+@pytest.mark.parametrize("item, needle", [("=5", "--set"), ("max_train_steps", "--set")])
+def test_config_set_without_field_name(tmp_path, capsys, item, needle):
+    """``--set =5`` (clean before, reported as the unknown field ''); ``--set FIELD`` without a value (clean
+    before)."""
+    argv = ["train", "dit", "--config", "tiny-cpu", "--set", f"output_dir={tmp_path / 'runs'}", "--set", item]
+    assert_refused(argv, tmp_path, capsys, needle)
+
+
 def test_config_refusal_leaves_an_existing_run_untouched(tmp_path, capsys):
     """A NaN learning rate wrote config.yaml, logs/ and cache/ into the run folder, then crashed (defect
     before): the existing folder of that name is left exactly as it was."""
@@ -453,21 +461,17 @@ def _generate(tmp_path: Path, video: Path, *args) -> list:
     ]
 
 
-def test_generate_cuda_without_cuda(tmp_path, capsys, gen_video):
-    """``generate --device cuda`` without CUDA failed inside diffusers after loading (defect before)."""
+def test_generate_cuda_without_cuda(tmp_path, capsys, gen_video, tiny_gsdit):
+    """``generate --device cuda`` without CUDA loaded the model, then failed in torch with a traceback
+    (defect before): one line before loading."""
     import torch
 
     if torch.cuda.is_available():
         pytest.skip("CUDA is available here")
-    (tmp_path / "dit").mkdir()
-    assert_refused(
-        _generate(tmp_path, gen_video, "--dit", tmp_path / "dit", "--device", "cuda"),
-        tmp_path,
-        capsys,
-        "cuda",
-    )
+    argv = _generate(tmp_path, gen_video, "--dit", tiny_gsdit, "--device", "cuda")
+    assert_refused(argv, tmp_path, capsys, "cuda", "CUDA is not available")
     with pytest.raises(InputError, match="CUDA"):
-        load_pipeline(tmp_path / "dit", device="cuda:0")
+        load_pipeline(tiny_gsdit, device="cuda:0")
 
 
 def test_generate_unknown_device(tmp_path, capsys, gen_video):
@@ -540,7 +544,7 @@ def test_generate_missing_dit_path_fails_fast(tmp_path, capsys, monkeypatch, gen
 
 
 def test_generate_dit_is_a_file(tmp_path, capsys, gen_video):
-    """``--dit`` naming a file (defect before: diffusers' multi-line OSError after a hub lookup)."""
+    """``--dit`` naming a file (clean before: diffusers' one-line "not a valid JSON file")."""
     f = tmp_path / "model.safetensors"
     f.write_bytes(b"x")
     assert_refused(_generate(tmp_path, gen_video, "--dit", f), tmp_path, capsys, "model.safetensors")
@@ -566,6 +570,21 @@ def test_generate_hub_id_offline_fails_fast(tmp_path, capsys, monkeypatch, gen_v
         resolve_dit_source("nobody-gsdit/no-model")
     assert time.perf_counter() - t0 < 5
     checks._hub_reachable.cache_clear()
+
+
+def test_generate_hub_id_offline_uses_the_local_cache(tmp_path, monkeypatch):
+    """Offline, a hub id that is in the local hub cache resolves to its snapshot folder instead of retrying
+    the hub (defect before: ~23 s of retries, then diffusers' fallback)."""
+    from huggingface_hub import constants
+
+    snap = tmp_path / "hub" / "models--owner--model" / "snapshots" / ("a" * 40)
+    snap.mkdir(parents=True)
+    (snap / "model_index.json").write_text("{}")
+    (tmp_path / "hub" / "models--owner--model" / "refs").mkdir()
+    (tmp_path / "hub" / "models--owner--model" / "refs" / "main").write_text("a" * 40)
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hub"))
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    assert Path(resolve_dit_source("owner/model")) == snap.resolve()
 
 
 def test_generate_missing_dit_library(tmp_path):
