@@ -4,9 +4,9 @@ Submodules: :mod:`~gsdit.dit.widen` (patch-embedding widening), :mod:`~gsdit.dit
 frames → latents), :mod:`~gsdit.dit.model` (denoiser call, objective), :mod:`~gsdit.dit.pipeline`
 (``GSDiTPipeline``), :mod:`~gsdit.dit.checkpoint` (the checkpoint format), :mod:`~gsdit.dit.data` (dataset and
 cache), :mod:`~gsdit.dit.pairs` (training pairs), :mod:`~gsdit.dit.config`, :mod:`~gsdit.dit.train`,
-:mod:`~gsdit.dit.train_state` and :mod:`~gsdit.dit.train_export` (training), :mod:`~gsdit.dit.generate`
-(inference entry point), :mod:`~gsdit.dit.checks` (up-front input checks), :mod:`~gsdit.dit.tiny` (tiny
-random components). See README.md beside this file.
+:mod:`~gsdit.dit.train_state`, :mod:`~gsdit.dit.train_data` and :mod:`~gsdit.dit.train_export` (training),
+:mod:`~gsdit.dit.generate` (inference entry point), :mod:`~gsdit.dit.checks` (up-front input checks),
+:mod:`~gsdit.dit.tiny` (tiny random components). See README.md beside this file.
 
 The names below are imported lazily, so ``import gsdit.dit`` does not import diffusers.
 """

@@ -26,9 +26,9 @@ Run folder::
     RUN/final_eval.json                   loss of final/ on fixed (t, noise) with the guidance vs. zeroed
     RUN/sample.mp4                        [guidance | generated | original] of the first sample
 
-The run folder and its checkpoints are :mod:`gsdit.dit.train_state`; final/, the eval and the sample are
-:mod:`gsdit.dit.train_export`. Every config field is checked (:func:`gsdit.dit.config.validate`) and the data
-found before anything is written.
+The run folder and its checkpoints are :mod:`gsdit.dit.train_state`; the data checks and the latent cache
+:mod:`gsdit.dit.train_data`; final/, the eval and the sample :mod:`gsdit.dit.train_export`. Every config
+field is checked (:func:`gsdit.dit.config.validate`) and the data found before anything is written.
 
 Resuming (``resume=RUN`` or a checkpoint folder) restores everything a step depends on: weights, optimiser
 and LR-scheduler state, EMA, RNG states and the data position. Noise, timesteps, posterior draws and caption
@@ -51,16 +51,8 @@ from pathlib import Path
 import torch
 
 from gsdit.dit.checkpoint import load_gsdit_transformer, read_meta
-from gsdit.dit.checks import looks_like_path
 from gsdit.dit.config import PRESETS, TrainConfig, dump_config, field_help, load_config
-from gsdit.dit.data import (
-    CachedGuidanceDataset,
-    EpochSampler,
-    list_samples,
-    prepare_dataset,
-    read_manifest,
-    write_synthetic_pairs,
-)
+from gsdit.dit.data import CachedGuidanceDataset, EpochSampler
 from gsdit.dit.guidance import sample_video_latents
 from gsdit.dit.model import (
     add_noise,
@@ -71,6 +63,7 @@ from gsdit.dit.model import (
     temporal_padding,
 )
 from gsdit.dit.tiny import TinySpec, save_tiny_base
+from gsdit.dit.train_data import check_cache, check_inputs, prepare_data
 from gsdit.dit.train_export import components_source, export_final, final_eval, final_sample, load_scheduler
 from gsdit.dit.train_state import (
     TrainState,
@@ -131,93 +124,6 @@ def _make_optimizer(cfg: TrainConfig, params):
     return torch.optim.AdamW(params, **kw)
 
 
-def _check_inputs(cfg: TrainConfig) -> None:
-    """Bad input fails before anything is written."""
-    if cfg.use_8bit_adam:
-        try:
-            import bitsandbytes  # noqa: F401
-        except ImportError:
-            raise InputError("use_8bit_adam=True needs bitsandbytes (pip install bitsandbytes)") from None
-    if cfg.data_dir is not None and not Path(cfg.data_dir).is_dir():
-        raise InputError(f"data_dir {cfg.data_dir} is not a directory")
-    has_cache = cfg.cache_dir is not None and (Path(cfg.cache_dir) / "manifest.json").is_file()
-    if cfg.cache_dir is not None and cfg.data_dir is None and not has_cache:
-        raise InputError(f"cache_dir {cfg.cache_dir} holds no manifest.json and no data_dir is given")
-    if cfg.base_model is not None and cfg.data_dir is None and not has_cache and cfg.resume is None:
-        raise InputError("no data: set data_dir (samples) or cache_dir (a prepare_dataset cache)")
-    if cfg.base_model and looks_like_path(cfg.base_model) and not Path(cfg.base_model).expanduser().exists():
-        raise InputError(
-            f"base_model {cfg.base_model} does not exist (a local folder, or a hub id owner/name)"
-        )
-    if has_cache:
-        _check_cache(cfg, read_manifest(cfg.cache_dir))
-    if cfg.data_dir is not None:
-        list_samples(cfg.data_dir, need_guidance=cfg.guidance_source == "render")
-    elif cfg.base_model is None and not has_cache and cfg.synthetic_samples < cfg.train_batch_size:
-        raise InputError(
-            f"synthetic_samples={cfg.synthetic_samples} cannot fill a batch of train_batch_size="
-            f"{cfg.train_batch_size}"
-        )
-
-
-def _prepare_data(cfg: TrainConfig, run: Path, base: str, accelerator) -> Path:
-    """The latent cache of the run, made on the main process if missing."""
-    cache = Path(cfg.cache_dir) if cfg.cache_dir else run / "cache"
-    if accelerator.is_main_process:
-        pairs = Path(cfg.data_dir) if cfg.data_dir else None
-        if pairs is None and not (cache / "manifest.json").is_file():
-            if cfg.base_model is not None:  # checked up front, unless a resumed run lost its cache
-                raise InputError("no data: set data_dir (samples) or cache_dir (a prepare_dataset cache)")
-            pairs = run / "data"
-            if not (pairs / ".complete").is_file():
-                logger.warning("no data_dir given: training on %d synthetic toy clips", cfg.synthetic_samples)
-                write_synthetic_pairs(
-                    pairs, cfg.synthetic_samples, cfg.height, cfg.width, cfg.num_frames, seed=cfg.seed
-                )
-                (pairs / ".complete").touch()
-        if pairs is not None:
-            cuda = accelerator.device.type == "cuda"
-            prepare_dataset(
-                pairs,
-                cache,
-                components_source(base),
-                height=cfg.height,
-                width=cfg.width,
-                num_frames=cfg.num_frames,
-                guidance_source=cfg.guidance_source,
-                guidance_encoding=cfg.guidance_encoding,
-                mask_ratio=cfg.mask_ratio,
-                mask_cell=cfg.mask_cell,
-                grid_cell=cfg.grid_cell,
-                seed=cfg.seed,
-                device=accelerator.device,
-                dtype=torch.bfloat16 if cuda and cfg.mixed_precision == "bf16" else torch.float32,
-            )
-    accelerator.wait_for_everyone()
-    return cache
-
-
-def _check_cache(cfg: TrainConfig, manifest: dict) -> None:
-    s = manifest["settings"]
-    want = dict(
-        height=cfg.height,
-        width=cfg.width,
-        num_frames=cfg.num_frames,
-        guidance_encoding=cfg.guidance_encoding,
-        guidance_source=cfg.guidance_source,
-    )
-    got = dict(
-        height=manifest["height"],
-        width=manifest["width"],
-        num_frames=s["num_frames"],
-        guidance_encoding=s["guidance_encoding"],
-        guidance_source=s["guidance_source"],
-    )
-    bad = {k: (want[k], got[k]) for k in want if want[k] != got[k]}
-    if bad:
-        raise InputError(f"latent cache does not match the config (config, cache): {bad}")
-
-
 def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | None = None) -> Path:
     """Train GS-DiT; returns the run folder (module docstring). ``config``: preset, file or TrainConfig."""
     from accelerate import Accelerator
@@ -226,7 +132,7 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     from diffusers.training_utils import EMAModel
 
     cfg = load_config(config, overrides)
-    _check_inputs(cfg)
+    check_inputs(cfg)
 
     # 1. Accelerator and run folder
     accelerator = Accelerator(
@@ -262,9 +168,9 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
         base = cfg.base_model
 
     # 3. Data: latents and T5 embeddings, cached once
-    cache = _prepare_data(cfg, run, base, accelerator)
+    cache = prepare_data(cfg, run, base, accelerator)
     dataset = CachedGuidanceDataset(cache)
-    _check_cache(cfg, dataset.manifest)
+    check_cache(cfg, dataset.manifest)
     if len(dataset) < cfg.train_batch_size * accelerator.num_processes:
         raise InputError(
             f"{len(dataset)} samples cannot fill a batch of {cfg.train_batch_size} on "
