@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from gsdit.errors import InputError
+from gsdit.io.outputs import check_writable_dir
 from gsdit.pipeline.options import Backend, FieldFrom
 from gsdit.pipeline.sizes import parse_size
 from gsdit.utils.progress import console, make_progress
@@ -66,11 +67,13 @@ def dit_pairs_cmd(
     backend: Backend = typer.Option(Backend.auto, help="Rasterizer backend."),
 ) -> None:
     """Render pseudo 4D Gaussian fields of training clips with their own cameras: GS-DiT's training pairs."""
-    from gsdit.dit.pairs import build_clip_pairs, build_synth_pairs  # torch-heavy: only for this command
+    from gsdit.dit.pairs import build_clip_pairs, build_synth_pairs, check_pairs_options  # torch-heavy
 
     if synth <= 0 and clips is None:
         raise InputError("pass --synth N and/or --clips DIR")
     h, w = parse_size(size)
+    check_pairs_options(frames, (h, w))
+    check_writable_dir(out, "--out")
     with make_progress() as progress:
         if synth > 0:
             task = progress.add_task("synthetic pairs", total=synth)

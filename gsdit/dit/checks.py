@@ -24,6 +24,7 @@ from pathlib import Path
 from urllib.parse import urlparse
 
 from gsdit.errors import InputError
+from gsdit.utils.devices import check_device
 
 __all__ = [
     "check_frames",
@@ -54,28 +55,6 @@ def check_size(height: int, width: int, what: str = "height/width") -> tuple[int
         if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 16 or v % 16:
             raise InputError(f"{what} must be positive multiples of 16 (at least 16), got {height}x{width}")
     return height, width
-
-
-def check_device(device):
-    """``torch.device(device)`` (None: CUDA if available, else CPU) after checking that it exists here."""
-    import torch
-
-    if device is None:
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError, ValueError):
-        raise InputError(f"device {device!r} is not a torch device (cpu, cuda, cuda:1, mps)") from None
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise InputError(f"device {device!r}: CUDA is not available on this machine (use --device cpu)")
-        if dev.index is not None and dev.index >= torch.cuda.device_count():
-            raise InputError(f"device {device!r}: only {torch.cuda.device_count()} CUDA device(s) here")
-    elif dev.type == "mps" and not torch.backends.mps.is_available():
-        raise InputError(f"device {device!r}: MPS is not available on this machine")
-    elif dev.type not in ("cpu", "cuda", "mps"):
-        raise InputError(f"device {device!r}: unsupported device type {dev.type!r} (cpu, cuda, mps)")
-    return dev
 
 
 def looks_like_path(source: str) -> bool:

@@ -29,7 +29,7 @@ from gsdit.core.seeds import (
     EVAL_RASTER_HW,
     RGBD_CLIP_FRAMES,
 )
-from gsdit.errors import InputError
+from gsdit.errors import InputError, MethodUnavailable
 from gsdit.eval.report import GROUPS, TrackingReport, VideoScores
 from gsdit.eval.rgbd_gt import RGBD_TOL_ABS, RGBD_TOL_REL
 from gsdit.eval.tapvid import THRESHOLDS, compute_tapvid_metrics, continuous_to_raster
@@ -45,7 +45,7 @@ from gsdit.eval.videos import (
     tapvid3d_videos,
     tapvid_videos,
 )
-from gsdit.tracking.api import MethodUnavailable, available_methods, track_queries
+from gsdit.tracking.api import available_methods, track_queries
 
 __all__ = ["TRACKING_DATA", "TRACKING_SCALINGS", "evaluate_video", "eval_tracking"]
 

@@ -7,15 +7,13 @@ checkpoint, device or step count fails before minutes of work.
 
 from __future__ import annotations
 
-import math
-
+from gsdit.dit import checks as dit_checks
 from gsdit.dit.generate import OFFLOAD_MODES, generate_from_guidance, load_pipeline
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
 from gsdit.io.clip import Clip
 from gsdit.io.contact_sheet import save_contact_sheet
 from gsdit.io.video import read_video, write_video
-from gsdit.pipeline.devices import check_device
 from gsdit.pipeline.options import (
     ClipOptions,
     DepthOptions,
@@ -30,15 +28,13 @@ from gsdit.pipeline.render import RenderJob, render
 __all__ = ["GenerateOptions", "check_generate_options", "check_generate_clip", "generate"]
 
 
-def check_generate_options(opts: GenerateOptions) -> None:
-    """The sampling options, before anything is loaded or rendered."""
-    if opts.steps < 1:
-        raise InputError(f"--steps must be >= 1, got {opts.steps}")
-    if not (math.isfinite(opts.guidance_scale) and opts.guidance_scale >= 0):
-        raise InputError(f"--guidance-scale must be a finite number >= 0, got {opts.guidance_scale}")
+def check_generate_options(opts: GenerateOptions) -> str:
+    """The sampling and model options, before anything is loaded or rendered; returns the ``--dit`` source
+    to load (:func:`gsdit.dit.checks.resolve_dit_source`: a missing path fails at once, an unreachable hub
+    id fails fast or uses the local cache)."""
     if opts.offload not in OFFLOAD_MODES:
         raise InputError(f"--offload must be one of {', '.join(OFFLOAD_MODES)}, got {opts.offload!r}")
-    check_device(opts.device)
+    return dit_checks.check_generate_options(opts.steps, opts.guidance_scale, opts.device, opts.dit)
 
 
 def check_generate_clip(clip: Clip) -> None:
@@ -66,9 +62,9 @@ def generate(
 ) -> RenderJob:
     """Render every camera, then write ``generated.mp4`` beside each ``guidance.mp4`` and a contact sheet."""
     # 1. Options, then the weights: a missing checkpoint fails before minutes of rendering.
-    check_generate_options(gen)
+    source = check_generate_options(gen)
     pipe = load_pipeline(
-        gen.dit,
+        source,
         device=gen.device,
         dtype=gen.dtype,
         offload=gen.offload,
@@ -88,7 +84,7 @@ def generate(
         guidance, _ = read_video(cam.folder / "guidance.mp4")
         (video,) = generate_from_guidance(
             [guidance[:, : clip.height, : clip.width]],
-            gen.dit,
+            source,
             prompt=gen.prompt,
             num_inference_steps=gen.steps,
             guidance_scale=gen.guidance_scale,

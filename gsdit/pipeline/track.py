@@ -16,7 +16,6 @@ from gsdit.errors import InputError
 from gsdit.io.clip import Clip
 from gsdit.io.outputs import check_output_file
 from gsdit.io.tracks import save_tracks
-from gsdit.pipeline.devices import check_device
 from gsdit.pipeline.options import ClipOptions, DepthOptions, opt
 from gsdit.pipeline.sizes import check_frames
 from gsdit.pipeline.source import load_source, with_depth
@@ -24,6 +23,7 @@ from gsdit.tracking import available_methods, make_tracker
 from gsdit.tracking.predictor import INIT_SOURCES, D3DPTPredictor
 from gsdit.tracking.visualize import write_track_video
 from gsdit.tracking.weights import weight_paths
+from gsdit.utils.devices import check_device
 
 __all__ = ["TrackOptions", "TrackResult", "check_track_options", "track_clip", "default_vis_path"]
 

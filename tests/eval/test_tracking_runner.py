@@ -14,7 +14,7 @@ from paths import DATA
 from PIL import Image
 from typer.testing import CliRunner
 
-from gsdit.commands import eval_app
+from gsdit.cli.eval import eval_app
 from gsdit.errors import InputError
 from gsdit.eval.report import TrackingReport, VideoScores
 from gsdit.eval.rgbd_gt import rgbd_tracks

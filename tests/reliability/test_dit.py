@@ -383,9 +383,6 @@ def test_resume_folder_without_checkpoints(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------------------------------- pairs
-_NEEDS_CLI = (
-    "needs the CLI to call gsdit.dit.pairs.check_pairs_options(frames, (h, w)) before its progress bar"
-)
 BAD_PAIR_SHAPES = [
     (8, (64, 64), "--frames"),
     (0, (64, 64), "--frames"),
@@ -411,7 +408,6 @@ def test_pairs_shape_training_refuses_is_refused_first(tmp_path, frames, size, n
     assert not (tmp_path / "pairs").exists()
 
 
-@pytest.mark.xfail(strict=True, reason=_NEEDS_CLI)
 @pytest.mark.parametrize("frames, size, needle", BAD_PAIR_SHAPES[::2])
 def test_pairs_cli_shape_refused_in_one_line(tmp_path, capsys, frames, size, needle):
     """The CLI prints its progress bar before the builder refuses: two lines on stderr (defect before)."""
@@ -516,11 +512,6 @@ def tiny_gsdit(tmp_path_factory) -> Path:
     return save_tiny_gsdit(tmp_path_factory.mktemp("tiny-gsdit") / "dit")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="needs the CLI to call gsdit.dit.checks.check_generate_options(steps, guidance_scale, device, "
-    "dit) before rendering",
-)
 @pytest.mark.parametrize(
     "args, needle", [(["--steps", "0"], "--steps"), (["--guidance-scale", "nan"], "--guidance")]
 )
