@@ -6,7 +6,11 @@ from pathlib import Path
 
 import typer
 
+from gsdit.core.seeds import TRAIN_BASE_SEED, check_train_seeds
 from gsdit.errors import InputError
+from gsdit.io.outputs import check_writable_dir
+from gsdit.pipeline.sizes import MAX_PIXELS, check_frames
+from gsdit.synth.dataset import write_dataset
 from gsdit.utils.progress import console, make_progress
 
 __all__ = ["synth_app", "parse_square_size"]
@@ -40,11 +44,17 @@ def dataset(
     shard_size: int = typer.Option(100, "--shard-size", help="Sequences per shard folder."),
 ) -> None:
     """Write (or resume) a training set of RGB-D sequences with exact dense tracks and visibility."""
-    from gsdit.core.seeds import TRAIN_BASE_SEED
-    from gsdit.synth.dataset import write_dataset
-
     h, w = parse_square_size(size)
+    if h * w > MAX_PIXELS:
+        raise InputError(f"--size {size} is {h * w / 1e6:.0f} Mpx; at most {MAX_PIXELS / 1e6:.0f} Mpx")
+    check_frames(num, "--num")
+    check_frames(frames, "--frames")
+    for flag, value in (("--workers", workers), ("--shard-size", shard_size)):
+        if value < 1:
+            raise InputError(f"{flag} must be >= 1, got {value}")
+    check_writable_dir(out, "--out")
     seed0 = TRAIN_BASE_SEED if base_seed is None else base_seed
+    check_train_seeds(seed0, num)
     with make_progress() as progress:
         task = progress.add_task("synth dataset", total=None)
 

@@ -20,9 +20,7 @@ from gsdit.pipeline.options import ClipOptions, DepthOptions, opt
 from gsdit.pipeline.sizes import check_frames
 from gsdit.pipeline.source import load_source, with_depth
 from gsdit.tracking import available_methods, make_tracker
-from gsdit.tracking.predictor import INIT_SOURCES, D3DPTPredictor
 from gsdit.tracking.visualize import write_track_video
-from gsdit.tracking.weights import weight_paths
 from gsdit.utils.devices import check_device
 
 __all__ = ["TrackOptions", "TrackResult", "check_track_options", "track_clip", "default_vis_path"]
@@ -68,6 +66,8 @@ def default_vis_path(out: Path) -> Path:
 
 def check_track_options(opts: TrackOptions) -> Path | None:
     """Everything about the tracking options that needs no file; returns the visualisation path (or None)."""
+    from gsdit.tracking.predictor import INIT_SOURCES  # torch: loaded only when tracking
+
     method, init = opts.method, opts.init
     if method not in available_methods():
         raise InputError(f"--method {method!r} is unknown; choose one of {', '.join(available_methods())}")
@@ -97,8 +97,11 @@ def check_track_options(opts: TrackOptions) -> Path | None:
     return vis
 
 
-def _predictor(opts: TrackOptions) -> D3DPTPredictor:
+def _predictor(opts: TrackOptions):
     """The D3D-PT predictor, loaded before any heavy work so a missing weight file fails first."""
+    from gsdit.tracking.predictor import D3DPTPredictor  # torch: loaded only when tracking
+    from gsdit.tracking.weights import weight_paths
+
     if opts.weights is not None and not weight_paths(opts.weights)[0].is_file():
         raise InputError(f"--weights not found: {weight_paths(opts.weights)[0]}")
     return D3DPTPredictor.from_pretrained(

@@ -116,6 +116,30 @@ def test_output_preview_under_a_file(tmp_path, capsys):
     assert_refused(argv, tmp_path, capsys, "not a folder")
 
 
+def test_output_synth_under_a_file(tmp_path, capsys):
+    """synth dataset --out under a regular file: traceback (defect before)."""
+    (tmp_path / "f").write_text("x")
+    argv = ["synth", "dataset", "--out", tmp_path / "f" / "ds", "--num", "1", "--frames", "4", "--size", "32"]
+    assert_refused(argv, tmp_path, capsys, "--out")
+
+
+def test_output_disk_full_mid_render(user_clip, tmp_path, capsys, monkeypatch):
+    """A full disk while writing the videos: traceback and a leftover (defect before)."""
+    import errno
+
+    import av
+
+    real = av.open
+
+    def full(path, mode="r", *a, **k):
+        if "w" in str(mode):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(path, mode, *a, **k)
+
+    monkeypatch.setattr(av, "open", full)
+    assert_refused(_render(user_clip, tmp_path / "out"), tmp_path, capsys, "No space left on device")
+
+
 # -- sizes and counts that would never finish ------------------------------------------------------------
 
 

@@ -249,10 +249,10 @@ def test_train_bad_model_value(tmp_path):
         resolve_config("cpu-small", {**OPTS, "model": {**TINY, "iters": -1}})
 
 
-@pytest.mark.parametrize("value", ["0", "NaN"])
-def test_train_cli_bad_value_writes_nothing(tmp_path, capsys, value):
-    """gsdit train tracker --set steps=0 / lr=NaN (defect before: the run folder was created first)."""
-    key = "steps" if value == "0" else "lr"
+@pytest.mark.parametrize("key, value", [("steps", "0"), ("steps", "-5"), ("steps", "abc"), ("lr", "NaN")])
+def test_train_cli_bad_value_writes_nothing(tmp_path, capsys, key, value):
+    """gsdit train tracker --set steps=-5 / steps=abc / lr=NaN (defect before: an untrained model saved as
+    final, or a traceback after the run folder was created, leaving it unusable)."""
     argv = [
         "train",
         "tracker",
