@@ -41,8 +41,10 @@ class FrameGaussians:
     scales: np.ndarray  # [M] or [M, 3] float32
 
 
-@dataclass
+@dataclass(frozen=True)
 class PseudoGaussianField:
+    """Gaussians of every source time (DESIGN.md, field.npz); frozen: :meth:`with_` makes a checked copy."""
+
     positions: np.ndarray  # [T, N, 3]
     colors: np.ndarray  # [N, 3] or [T, N, 3]
     scales: np.ndarray  # [N] or [N, 3]
@@ -53,12 +55,12 @@ class PseudoGaussianField:
     alive: np.ndarray | None = None  # [T, N] bool
 
     def __post_init__(self) -> None:
-        self.positions = np.asarray(self.positions, dtype=np.float32)
-        self.colors = np.asarray(self.colors, dtype=np.float32)
-        self.scales = np.asarray(self.scales, dtype=np.float32)
-        self.opacities = np.asarray(self.opacities, dtype=np.float32)
-        self.K = np.asarray(self.K, dtype=np.float64)
-        self.image_size = (int(self.image_size[0]), int(self.image_size[1]))
+        object.__setattr__(self, "positions", np.asarray(self.positions, dtype=np.float32))
+        object.__setattr__(self, "colors", np.asarray(self.colors, dtype=np.float32))
+        object.__setattr__(self, "scales", np.asarray(self.scales, dtype=np.float32))
+        object.__setattr__(self, "opacities", np.asarray(self.opacities, dtype=np.float32))
+        object.__setattr__(self, "K", np.asarray(self.K, dtype=np.float64))
+        object.__setattr__(self, "image_size", (int(self.image_size[0]), int(self.image_size[1])))
         if self.positions.ndim != 3 or self.positions.shape[-1] != 3:
             raise InputError(f"field positions must be [T,N,3], got {self.positions.shape}")
         T, N = self.positions.shape[:2]
@@ -73,7 +75,7 @@ class PseudoGaussianField:
         if self.source not in ("depth", "tracks"):
             raise InputError(f"field source must be 'depth' or 'tracks', got {self.source!r}")
         if self.alive is not None:
-            self.alive = np.asarray(self.alive, dtype=bool)
+            object.__setattr__(self, "alive", np.asarray(self.alive, dtype=bool))
             if self.alive.shape != (T, N):
                 raise InputError(f"field alive must be [{T},{N}], got {self.alive.shape}")
         self._check_values()
@@ -94,6 +96,10 @@ class PseudoGaussianField:
             raise InputError("field K must be finite with positive focal lengths")
         if min(self.image_size) < 1:
             raise InputError(f"field image_size must be positive, got {self.image_size}")
+
+    def with_(self, **changes) -> PseudoGaussianField:
+        """A checked copy with some fields replaced (``field.with_(positions=p)``)."""
+        return replace(self, **changes)
 
     @property
     def num_frames(self) -> int:
