@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/eval_baselines.py                  # everything into benchmarks/results/
     .venv/bin/python benchmarks/eval_baselines.py --no-novel-view  # tracking only (~1-2 min on 2 cores)
-    .venv/bin/python benchmarks/eval_baselines.py --only-summary --dataset /work/data/gsdit-synth-train
+    .venv/bin/python benchmarks/eval_baselines.py --only-summary --dataset ../data/gsdit-synth-train
 
 Each evaluation is the same as one CLI command (listed in the written ``eval_baselines.md``):
 

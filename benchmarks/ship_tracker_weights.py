@@ -1,7 +1,7 @@
 """Copy a finished tracker run into ``weights/`` (safetensors + JSON + loss curve + log) for shipping.
 
-    .venv/bin/python benchmarks/ship_tracker_weights.py --run /work/runs/d3dpt --name d3dpt-cpu-small
-    .venv/bin/python benchmarks/ship_tracker_weights.py --run /work/runs/rgbd_raft --name rgbd-raft-cpu-small
+    .venv/bin/python benchmarks/ship_tracker_weights.py --run ../runs/d3dpt --name d3dpt-cpu-small
+    .venv/bin/python benchmarks/ship_tracker_weights.py --run ../runs/rgbd_raft --name rgbd-raft-cpu-small
 
 The weights are re-saved through :func:`gsdit.tracking.weights.save_weights` after a strict load, so a
 shipped file always loads; the run's training log and loss curve go beside them as NAME.train_log.csv

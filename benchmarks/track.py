@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from gsdit.core.depth import valid_depth
-from gsdit.utils.jsonable import jsonable
+from gsdit.utils.jsonable import jsonable, portable_paths
 
 __all__ = [
     "CONDITIONS",
@@ -339,7 +339,7 @@ def _save_run(report: dict[str, Any], out: Path) -> str:
     name = f"tracking-{report['data']}-{report['method'].replace('@', '-')}.json"
     (out / "track-runs").mkdir(parents=True, exist_ok=True)
     with atomic_path(out / "track-runs" / name) as tmp:
-        Path(tmp).write_text(json.dumps(jsonable(report), indent=1) + "\n")
+        Path(tmp).write_text(json.dumps(portable_paths(jsonable(report), REPO), indent=1) + "\n")
     return f"track-runs/{name}"
 
 
@@ -688,8 +688,9 @@ def plot(doc: dict[str, Any], path: Path) -> None:
 def _write_outputs(doc: dict[str, Any], out: Path) -> None:
     from gsdit.io.atomic import atomic_path
 
+    doc = portable_paths(jsonable(doc), REPO)  # committed results name no machine's folders
     with atomic_path(out / "track.json") as tmp:
-        Path(tmp).write_text(json.dumps(jsonable(doc), indent=1) + "\n")
+        Path(tmp).write_text(json.dumps(doc, indent=1) + "\n")
     with atomic_path(out / "track.md") as tmp:
         Path(tmp).write_text(markdown(doc))
     plot(doc, out / "track.png")

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
 
-__all__ = ["jsonable"]
+__all__ = ["jsonable", "portable_paths"]
 
 
 def jsonable(x: Any) -> Any:
@@ -32,4 +33,26 @@ def jsonable(x: Any) -> Any:
         return int(x)
     if isinstance(x, np.generic):
         return x.item()
+    return x
+
+
+def portable_paths(x: Any, root: str | os.PathLike) -> Any:
+    """``x`` with every absolute path of this machine in its strings written relative to ``root`` (the
+    repository: ``root/a`` → ``a``, ``root/../b`` → ``../b``) and the home folder as ``~``, so that committed
+    results name no machine's folders.
+
+    >>> portable_paths({"w": "/work/main/weights/x", "cmd": "run --data /work/data/d"}, "/work/main")
+    {'w': 'weights/x', 'cmd': 'run --data ../data/d'}
+    """
+    root = os.path.abspath(root)
+    parent = os.path.dirname(root)
+    home = os.path.expanduser("~")
+    if isinstance(x, dict):
+        return {k: portable_paths(v, root) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [portable_paths(v, root) for v in x]
+    if isinstance(x, str):
+        x = x.replace(root + os.sep, "").replace(parent + os.sep, ".." + os.sep)
+        x = "." if x == root else x
+        return x.replace(home + os.sep, "~" + os.sep) if home not in ("/", "") else x
     return x
