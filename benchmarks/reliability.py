@@ -89,10 +89,12 @@ def write_table(rows: list[dict], results: dict, seconds: float, path: Path) -> 
         "no half-written file. *Defect before* = gsdit 0.1 mishandled it (traceback, wrong result, data",
         "loss, code run); *clean before* = it was already answered well and is kept as a guard.",
         "",
-        f"Suite run: {len(results)} test cases in {seconds:.0f} s.",
+        f"Suite run: {len(results)} test functions in {seconds:.0f} s (parametrised cases run within them).",
+        "A case is one test function; one whose docstring names neither is counted in neither column. A",
+        "skipped case cannot run as this user (root writes to read-only folders).",
         "",
-        "| area | category | cases | defect before | clean before | pass now |",
-        "| --- | --- | ---: | ---: | ---: | ---: |",
+        "| area | category | cases | defect before | clean before | pass now | skipped |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in rows:
@@ -103,12 +105,11 @@ def write_table(rows: list[dict], results: dict, seconds: float, path: Path) -> 
         defect = sum(r["before"] == "defect" for r in rs)
         clean = sum(r["before"] == "clean" for r in rs)
         passed = sum(results.get((r["file"], r["name"])) == "passed" for r in rs)
-        total.update(cases=n, defect=defect, clean=clean, passed=passed)
-        lines.append(f"| {area} | {cat} | {n} | {defect} | {clean} | {passed} |")
-    t = total
-    lines.append(
-        f"| **all** | | **{t['cases']}** | **{t['defect']}** | **{t['clean']}** | **{t['passed']}** |"
-    )
+        skipped = sum(results.get((r["file"], r["name"])) == "skipped" for r in rs)
+        total.update(cases=n, defect=defect, clean=clean, passed=passed, skipped=skipped)
+        lines.append(f"| {area} | {cat} | {n} | {defect} | {clean} | {passed} | {skipped} |")
+    cells = [f"**{total[k]}**" for k in ("cases", "defect", "clean", "passed", "skipped")]
+    lines.append("| **all** | | " + " | ".join(cells) + " |")
     lines += [
         "",
         "## The cases",
