@@ -9,7 +9,7 @@ import typer
 from gsdit.core.seeds import TRAIN_BASE_SEED, check_train_seeds
 from gsdit.errors import InputError
 from gsdit.io.outputs import check_writable_dir
-from gsdit.pipeline.sizes import MAX_PIXELS, check_frames
+from gsdit.pipeline.sizes import check_frames, check_pixels
 from gsdit.synth.dataset import write_dataset
 from gsdit.utils.progress import console, make_progress
 
@@ -45,8 +45,7 @@ def dataset(
 ) -> None:
     """Write (or resume) a training set of RGB-D sequences with exact dense tracks and visibility."""
     h, w = parse_square_size(size)
-    if h * w > MAX_PIXELS:
-        raise InputError(f"--size {size} is {h * w / 1e6:.0f} Mpx; at most {MAX_PIXELS / 1e6:.0f} Mpx")
+    check_pixels(h, w, "--size")
     check_frames(num, "--num")
     check_frames(frames, "--frames")
     for flag, value in (("--workers", workers), ("--shard-size", shard_size)):

@@ -1,14 +1,14 @@
-"""Sizes a user asks for: parsed once, and bounded so that a typo cannot ask for hundreds of GiB."""
+"""Sizes a user asks for: parsed once, and bounded (by the rasterizer's :data:`MAX_PIXELS`) so that a
+typo cannot ask for hundreds of GiB."""
 
 from __future__ import annotations
 
 from gsdit.errors import InputError
 from gsdit.io.preprocess import parse_size as _parse
+from gsdit.render.constants import MAX_PIXELS  # the rasterizer's limit: 8192² ≈ 67 Mpx
 
-__all__ = ["MAX_PIXELS", "MAX_FRAMES", "parse_size", "check_frames"]
+__all__ = ["MAX_PIXELS", "MAX_FRAMES", "parse_size", "check_pixels", "check_frames"]
 
-MAX_PIXELS = 8192 * 8192
-"""Largest image (H·W) any command renders or resizes to: 64 Mpx, 768 MiB as float32 RGB."""
 MAX_FRAMES = 100_000
 """Most frames a camera path or clip may have (an hour at 24 fps is 86,400)."""
 
@@ -29,8 +29,14 @@ def parse_size(text: str | None, flag: str = "--size") -> tuple[int, int] | None
         h, w = _parse(text)
     except InputError:
         raise InputError(f"{flag} must be HEIGHTxWIDTH such as 320x512, got {text!r}") from None
+    return check_pixels(h, w, flag, text)
+
+
+def check_pixels(h: int, w: int, flag: str = "--size", text: str | None = None) -> tuple[int, int]:
+    """``(h, w)`` if the image has at most :data:`MAX_PIXELS` pixels."""
     if h * w > MAX_PIXELS:
-        raise InputError(f"{flag} {text} is {h * w / 1e6:.0f} Mpx; at most {MAX_PIXELS / 1e6:.0f} Mpx")
+        shown = text if text is not None else f"{h}x{w}"
+        raise InputError(f"{flag} {shown} is {h * w / 1e6:.0f} Mpx; at most {MAX_PIXELS / 1e6:.0f} Mpx")
     return h, w
 
 

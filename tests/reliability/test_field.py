@@ -6,8 +6,6 @@ API cases expect one :class:`InputError` naming the bad input; CLI cases (``gsdi
 
 from __future__ import annotations
 
-import logging
-
 import numpy as np
 import pytest
 from harness import assert_refused
@@ -39,16 +37,6 @@ def _tracks(**change) -> Tracks:
     )
     arrays.update(change)
     return Tracks(**arrays, query_frame=0, K=K)
-
-
-@pytest.fixture(autouse=True)
-def _quiet_clip_summary():
-    """The clip loader's INFO summary line is not part of a refusal (io logs it at debug level)."""
-    video_log = logging.getLogger("gsdit.io.video")
-    level = video_log.level
-    video_log.setLevel(logging.WARNING)
-    yield
-    video_log.setLevel(level)
 
 
 @pytest.fixture(scope="module")

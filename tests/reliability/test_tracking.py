@@ -36,16 +36,6 @@ def _depth(t: int = T, h: int = H, w: int = W) -> np.ndarray:
     return np.full((t, h, w), 2.0, np.float32)
 
 
-@pytest.fixture(autouse=True)
-def _quiet_clip_summary():
-    """The clip loader's INFO summary line is not part of a refusal (io logs it at debug level)."""
-    video_log = logging.getLogger("gsdit.io.video")
-    level = video_log.level
-    video_log.setLevel(logging.WARNING)
-    yield
-    video_log.setLevel(level)
-
-
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory):
     """A 3-frame 24x16 video with a constant depth .npy."""
