@@ -45,9 +45,9 @@ def load_poses(path: str | os.PathLike, frame_ids: list[str] | None = None) -> n
                 raise InputError(f"{p}: no *.pose.txt files")
             poses = np.stack([np.loadtxt(f).reshape(4, 4) for f in files])
         elif p.suffix == ".npy":
-            poses = np.load(p)
+            poses = np.load(p, allow_pickle=False)
         elif p.suffix == ".npz":
-            with np.load(p) as z:
+            with np.load(p, allow_pickle=False) as z:
                 poses = z["c2w"] if "c2w" in z.files else z[z.files[0]]
         else:
             poses = np.loadtxt(p).reshape(-1, 4, 4)
