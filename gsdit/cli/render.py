@@ -14,6 +14,7 @@ from gsdit.depth import load_depth, save_depth
 from gsdit.io.outputs import check_output_file, check_writable_dir
 from gsdit.pipeline.demo import DemoOptions, run_demo
 from gsdit.pipeline.options import (
+    CameraOptions,
     ClipOptions,
     DepthOptions,
     EditOptions,
@@ -53,12 +54,17 @@ def demo_cmd(opts: DemoOptions) -> None:
 
 @grouped
 def render_cmd(
-    clip: ClipOptions, depth: DepthOptions, field: FieldOptions, edit: EditOptions, output: OutputOptions
+    clip: ClipOptions,
+    depth: DepthOptions,
+    field: FieldOptions,
+    edit: EditOptions,
+    cameras: CameraOptions,
+    output: OutputOptions,
 ) -> None:
     """Render one pseudo 4D Gaussian field of VIDEO along every --trajectory (multi-camera shooting)."""
     t0 = time.perf_counter()
     with make_progress() as progress:
-        job = render(clip, depth, field, edit, output, progress=progress)
+        job = render(clip, depth, field, edit, cameras, output, progress=progress)
     print_cameras(job.result)
     console.print(
         f"render: {len(job.result.cameras)} cameras written to {job.result.out_dir}/ "
@@ -72,6 +78,7 @@ def generate_cmd(
     depth: DepthOptions,
     field: FieldOptions,
     edit: EditOptions,
+    cameras: CameraOptions,
     output: OutputOptions,
     gen: GenerateOptions,
 ) -> None:
@@ -80,7 +87,7 @@ def generate_cmd(
 
     t0 = time.perf_counter()
     with make_progress() as progress:
-        job = generate(clip, depth, field, edit, output, gen, progress=progress)
+        job = generate(clip, depth, field, edit, cameras, output, gen, progress=progress)
     print_cameras(job.result)
     console.print(
         f"generate: {len(job.result.cameras)} cameras written to {job.result.out_dir}/ "

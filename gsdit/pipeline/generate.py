@@ -15,6 +15,7 @@ from gsdit.io.clip import Clip
 from gsdit.io.contact_sheet import save_contact_sheet
 from gsdit.io.video import read_video, write_video
 from gsdit.pipeline.options import (
+    CameraOptions,
     ClipOptions,
     DepthOptions,
     EditOptions,
@@ -56,6 +57,7 @@ def generate(
     depth_opts: DepthOptions,
     field_opts: FieldOptions,
     edit_opts: EditOptions,
+    cam_opts: CameraOptions,
     out: OutputOptions,
     gen: GenerateOptions,
     progress=None,  # a rich.progress.Progress, or None
@@ -73,7 +75,14 @@ def generate(
     )
     # 2. The guidance videos (the output folder of `gsdit render`).
     job = render(
-        clip_opts, depth_opts, field_opts, edit_opts, out, progress=progress, check_clip=check_generate_clip
+        clip_opts,
+        depth_opts,
+        field_opts,
+        edit_opts,
+        cam_opts,
+        out,
+        progress=progress,
+        check_clip=check_generate_clip,
     )
     clip, result = job.clip, job.result
     # 3. GS-DiT on every camera, written next to its guidance video.

@@ -18,6 +18,7 @@ __all__ = [
     "DepthOptions",
     "FieldOptions",
     "EditOptions",
+    "CameraOptions",
     "OutputOptions",
     "GenerateOptions",
     "opt",
@@ -114,12 +115,31 @@ class EditOptions:
 
 
 @dataclass(frozen=True)
-class OutputOptions:
-    """The cameras to render and where the output folder goes."""
+class CameraOptions:
+    """The new cameras: presets, files of gsdit or of other tools, or another recording's cameras."""
 
     trajectory: list[str] = opt(
-        ..., "Camera: a preset (arcball:left, dolly-zoom:0.4, ...), input, or a JSON.", "--trajectory", "-t"
+        [],
+        "Camera: a preset (arcball:left, arcball:all, dolly-zoom:0.4, ...), input, or a camera-path file "
+        "(gsdit JSON or another tool's, detected by content).",
+        "--trajectory",
+        "-t",
     )
+    from_format: str | None = opt(
+        None, "Format of the --trajectory files when it cannot be detected.", "--from"
+    )
+    camera: str | None = opt(None, "One camera of a multi-camera file (ReCamMaster: cam01..cam10).")
+    trajectory_from: Path | None = opt(
+        None, "Reuse another recording's cameras (an RGB-D folder or a camera-path file), from its first."
+    )
+    align_scale: bool = opt(True, "Scale --trajectory-from paths to the clip's depth (docs/cameras.md).")
+    export_cameras: list[str] = opt([], "Also write each camera in FORMAT beside its video (repeatable).")
+
+
+@dataclass(frozen=True)
+class OutputOptions:
+    """Where the output folder goes and what else it holds."""
+
     out: Path = opt(..., "Output folder.", "--out", "-o")
     save_field: bool = opt(False, "Also write field.npz.", "--save-field")
     ply: bool = opt(False, "Also write the field at frame 0 as a 3DGS .ply.", "--ply")

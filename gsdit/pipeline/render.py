@@ -14,9 +14,16 @@ from pathlib import Path
 from gsdit.field import PseudoGaussianField, export_ply, save_field
 from gsdit.io.clip import Clip
 from gsdit.pipeline.field import build_field, check_field_options, prepare_edit
-from gsdit.pipeline.options import ClipOptions, DepthOptions, EditOptions, FieldOptions, OutputOptions
+from gsdit.pipeline.options import (
+    CameraOptions,
+    ClipOptions,
+    DepthOptions,
+    EditOptions,
+    FieldOptions,
+    OutputOptions,
+)
 from gsdit.pipeline.outputs import check_output_dir
-from gsdit.pipeline.reshoot import ReshootResult, check_trajectories, reshoot
+from gsdit.pipeline.reshoot import ReshootResult, check_export_formats, check_trajectories, reshoot
 from gsdit.pipeline.sizes import check_frames
 from gsdit.pipeline.source import input_paths, load_source, with_depth, with_poses
 from gsdit.pipeline.trajectories import build_trajectories
@@ -33,8 +40,20 @@ class RenderJob:
     result: ReshootResult
 
 
-def _inputs(clip: ClipOptions, depth: DepthOptions, fld: FieldOptions, edit: EditOptions) -> list[Path]:
-    return input_paths(clip.video, clip.intrinsics, depth.depth, fld.tracks, fld.poses, edit.edit_mask)
+def _inputs(
+    clip: ClipOptions, depth: DepthOptions, fld: FieldOptions, edit: EditOptions, cams: CameraOptions
+):
+    files = [t for t in cams.trajectory if Path(t).is_file()]
+    return input_paths(
+        clip.video,
+        clip.intrinsics,
+        depth.depth,
+        fld.tracks,
+        fld.poses,
+        edit.edit_mask,
+        cams.trajectory_from,
+        *files,
+    )
 
 
 def render(
@@ -42,18 +61,21 @@ def render(
     depth_opts: DepthOptions,
     field_opts: FieldOptions,
     edit_opts: EditOptions,
+    cam_opts: CameraOptions,
     out: OutputOptions,
     progress=None,  # a rich.progress.Progress, or None
     check_clip: Callable[[Clip], None] | None = None,
 ) -> RenderJob:
-    """Render one pseudo 4D Gaussian field of the clip along every ``out.trajectory`` (multi-camera shooting).
+    """Render one pseudo 4D Gaussian field of the clip along every camera of ``cam_opts`` (multi-camera
+    shooting).
 
     ``check_clip`` is called on the loaded clip before any heavy work (e.g. GS-DiT's frame-count rule).
     """
     # 1. What needs no file: options and the output location.
     check_frames(clip_opts.frames)
     check_field_options(field_opts)
-    inputs = _inputs(clip_opts, depth_opts, field_opts, edit_opts)
+    check_export_formats(cam_opts.export_cameras)
+    inputs = _inputs(clip_opts, depth_opts, field_opts, edit_opts, cam_opts)
     check_output_dir(out.out, out.overwrite, inputs)
     # 2. The clip: frames, K, optional poses and sensor depth; the edit is checked against it.
     clip = with_poses(load_source(clip_opts), field_opts.poses)
@@ -63,7 +85,7 @@ def render(
     # 3. Depth: files, a model, or the clip's own sensor depth.
     clip = with_depth(clip, depth_opts, progress=progress is not None)
     # 4. The cameras, validated before rendering.
-    trajs = build_trajectories(out.trajectory, clip)
+    trajs = build_trajectories(cam_opts, clip)
     check_trajectories(clip, trajs)
     # 5. The field (and the edit).
     field = build_field(clip, field_opts, edit)
@@ -85,5 +107,6 @@ def render(
         overwrite=out.overwrite,
         extra_outputs=extras,
         inputs=inputs,
+        export_cameras=cam_opts.export_cameras,
     )
     return RenderJob(clip, field, result)

@@ -6,6 +6,7 @@ Output folder layout (every file written atomically; the folder appears whole at
     OUT/<camera>/guidance.mp4      the field rendered along the camera (GS-DiT's guidance video)
     OUT/<camera>/mask.mp4          its coverage (white where the field covers the pixel)
     OUT/<camera>/trajectory.json   the trajectory used (DESIGN.md schema)
+    OUT/<camera>/<file of FORMAT>  the same camera for other tools (``export_cameras``: transforms.json, ...)
     OUT/contact_sheet.png          the input and every camera at the first, middle and last frame
     OUT/cameras.png                the camera paths and frustums
     OUT/summary.json               what was run: cameras, sizes, coverage, timings
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from gsdit.camera import Trajectory, preview_trajectory, save_trajectory, validate_trajectory
+from gsdit.camera.formats import ExportContext, formats, get_format, write_cameras
 from gsdit.errors import InputError
 from gsdit.field import PseudoGaussianField, render_field
 from gsdit.io.clip import Clip
@@ -31,7 +33,15 @@ from gsdit.io.contact_sheet import save_contact_sheet
 from gsdit.io.video import write_video
 from gsdit.pipeline.outputs import MANIFEST, check_output_dir, list_files, output_dir
 
-__all__ = ["CameraResult", "ReshootResult", "reshoot", "camera_folder_name", "check_trajectories"]
+__all__ = [
+    "CameraResult",
+    "ReshootResult",
+    "reshoot",
+    "camera_folder_name",
+    "check_trajectories",
+    "check_export_formats",
+    "export_filename",
+]
 
 log = logging.getLogger(__name__)
 
@@ -60,6 +70,31 @@ def camera_folder_name(name: str, taken: set[str]) -> str:
     return folder
 
 
+EXPORT_FILENAMES = {
+    "nerfstudio": "transforms.json",
+    "camera-path": "camera_path.json",
+    "realestate10k": "realestate10k.txt",
+}
+"""File names of the cameras written for other tools (else ``cameras-FORMAT`` with the format's suffix)."""
+
+
+def export_filename(fmt: str) -> str:
+    f = get_format(fmt)
+    return EXPORT_FILENAMES.get(fmt, f"cameras-{fmt}{f.suffixes[0] if f.suffixes else '.txt'}")
+
+
+def check_export_formats(names: Sequence[str]) -> None:
+    """Every ``--export-cameras`` FORMAT is one gsdit writes (before any work)."""
+    for name in names:
+        if name == "gsdit":
+            raise InputError("--export-cameras gsdit: every camera folder holds trajectory.json already")
+        if get_format(name).write is None:
+            writable = ", ".join(n for n, f in formats().items() if f.write is not None and n != "gsdit")
+            raise InputError(
+                f"--export-cameras {name}: gsdit reads it but does not write it; it writes {writable}"
+            )
+
+
 def check_trajectories(clip: Clip, trajectories: Sequence[Trajectory]) -> None:
     """Every camera fits the clip (frame count, K, a posed clip for global cameras)."""
     for traj in trajectories:
@@ -80,6 +115,7 @@ def reshoot(
     extra_rows: Sequence[tuple[str, np.ndarray]] = (),
     extra_outputs: Callable[[Path], None] | None = None,
     inputs: Sequence[Path] = (),
+    export_cameras: Sequence[str] = (),
 ) -> ReshootResult:
     """Render ``field`` along every trajectory and write the output folder described above.
 
@@ -92,6 +128,8 @@ def reshoot(
     t_start = time.perf_counter()
     # 1. Validate every camera before any work, so bad input fails before minutes of rendering.
     check_trajectories(clip, trajectories)
+    check_export_formats(export_cameras)
+    export_ctx = ExportContext(width=clip.width, height=clip.height, K=clip.K, fps=clip.fps)
     result = ReshootResult(out_dir=out_dir)
     rows: list[tuple[str, np.ndarray]] = [("input", clip.frames), *extra_rows]
     summary_cams = []
@@ -118,6 +156,8 @@ def reshoot(
             write_video(cam_dir / "guidance.mp4", video.rgb_uint8(), clip.fps, crf=crf)
             write_video(cam_dir / "mask.mp4", video.mask_uint8(), clip.fps, crf=crf)
             save_trajectory(traj, cam_dir / "trajectory.json")
+            for fmt in export_cameras:
+                write_cameras(traj, cam_dir / export_filename(fmt), fmt, export_ctx)
             cov = float(video.alpha.mean())
             secs = time.perf_counter() - t0
             result.cameras.append(CameraResult(traj.name, out_dir / folder, cov, secs))

@@ -54,5 +54,5 @@ def test_required_fields_stay_required():
     def other() -> None:
         pass
 
-    res = CliRunner().invoke(app, ["cmd", "-t", "static"])
+    res = CliRunner().invoke(app, ["cmd", "--ply"])
     assert res.exit_code == 2 and "--out" in res.output
