@@ -3,19 +3,38 @@
 All presets are relative-mode trajectories: offsets from the source camera at the same time, in OpenCV
 source-camera coordinates (x right, y down, z forward). Let u(t) = t/(T−1) ∈ [0, 1] (u = 0 for T = 1).
 
-- ``arcball:DIR[:DEG]`` — the GS-DiT evaluation protocol. The camera orbits the pivot p = (0, 0, 2):
+- ``arcball:DIR[:DEG][@PIVOT]`` — the GS-DiT evaluation protocol. The camera orbits the pivot p = (0, 0, 2):
   c2w(θ) = T(p) · R(θ) · T(−p), R the rotation by θ about a = d × ẑ, d the unit image-plane direction
   (left = (−1,0,0), up = (0,−1,0), up-left = (−1,−1,0)/√2, ...). Since R(θ)(−2ẑ) = 2(sin θ·d − cos θ·ẑ),
   the centre p + R(θ)(−p) moves towards d on the sphere of radius 2 about p and the optical axis R ẑ
   passes through p. θ(t) = DEG·(1 − |2u − 1|): 0 at the first frame, DEG at the middle frame (for an
   even T the two middle frames straddle the peak at DEG·(1 − 1/(T−1))), 0 again at the last frame.
-- ``orbit:DIR:DEG`` — the same geometry with a monotone θ(t) = DEG·u.
+  ``@PIVOT`` moves the pivot to (0, 0, PIVOT) (a depth in scene units, ``@6``) or to the subject,
+  (0, 0, d0) with ``@subject`` (d0 = the robust depth of the subject in the first frame, which the CLI
+  measures; without depth ``@subject`` is refused). Without ``@`` the pivot is the paper's (0, 0, 2).
+  ``arcball:all[:DEG][@PIVOT]`` stands for the eight directions (:func:`expand_spec`).
+- ``orbit:DIR:DEG[@PIVOT]`` — the same geometry with a monotone θ(t) = DEG·u (``orbit:all:DEG`` too).
 - ``dolly-zoom:FRACTION`` — the camera moves along its optical axis by Δ = FRACTION·d0·u (towards the
   subject for FRACTION > 0) while f(t) = f0·(d0 − Δ)/d0: a point (x, y, d0) projects to
   f(t)·x/(d0 − Δ) + cx = f0·x/d0 + cx, so the subject plane z = d0 keeps its image exactly.
 - ``zoom:FACTOR`` — static camera, f(t) = f0·(1 + (FACTOR − 1)·u), principal point fixed.
 - ``static`` — the identity everywhere (reproduces the input view).
-- a path to a trajectory.json — loaded and validated against the clip length.
+- ``move:...[@PIVOT]`` — keyframed camera moves (:mod:`gsdit.camera.moves`): pan/tilt/roll in degrees,
+  truck/pedestal/dolly/push-in in subject-distance units (× d0), orbit about the subject (or PIVOT),
+  zoom. Examples::
+
+      move:pan-left:20                         static → pan-left 20° at the last frame
+      move:dolly-in:0.3+tilt-up:10             two channels at once (channels add; fixed rig order)
+      move:0=static,24=pan-left:20,48=pan-left:20+dolly:0.3
+      move:0=static,50%=orbit-left:20,end=orbit-left:40+zoom:1.5,linear
+      move:orbit-right:30@6                    orbit about (0, 0, 6) rather than the subject
+
+- a path to a trajectory.json (``gsdit-trajectory``: loaded and validated against the clip length) or to
+  a keyframed ``gsdit-moves`` JSON (:func:`gsdit.camera.moves.load_moves`).
+
+Any of these takes re-timing suffixes after ``|`` (:mod:`gsdit.camera.retime`; quote in a shell):
+``'arcball:left|freeze:24'`` (bullet time), ``'orbit:left:30|slow:2'`` ((N−1)·2+1 frames at half
+speed), ``'static|reverse'``; they apply left to right.
 """
 
 from __future__ import annotations
@@ -26,6 +45,8 @@ from pathlib import Path
 import numpy as np
 
 from gsdit.camera.intrinsics import default_K, validate_K
+from gsdit.camera.moves import is_moves_file, keyframed_trajectory, load_moves, parse_keyframes
+from gsdit.camera.retime import retime_name, retime_times, split_retime
 from gsdit.camera.se3 import rotation_about_axis
 from gsdit.camera.trajectory import Trajectory, _check_num_frames, load_trajectory
 from gsdit.errors import InputError
@@ -41,6 +62,8 @@ __all__ = [
     "zoom",
     "static",
     "make_trajectory",
+    "expand_spec",
+    "needs_subject_depth",
 ]
 
 ARCBALL_DIRECTIONS = ("left", "right", "up", "down", "up-left", "up-right", "down-left", "down-right")
@@ -49,7 +72,14 @@ ARCBALL_DIRECTIONS = ("left", "right", "up", "down", "up-left", "up-right", "dow
 ARCBALL_PIVOT = (0.0, 0.0, 2.0)
 """The arcball pivot in source-camera coordinates (metres, on the optical axis)."""
 
-PRESET_SPECS = ("arcball:DIR[:DEG]", "orbit:DIR:DEG", "dolly-zoom:FRACTION", "zoom:FACTOR", "static")
+PRESET_SPECS = (
+    "arcball:DIR[:DEG][@PIVOT]",
+    "orbit:DIR:DEG[@PIVOT]",
+    "move:MOVES|FRAME=MOVES,...[@PIVOT]",
+    "dolly-zoom:FRACTION",
+    "zoom:FACTOR",
+    "static",
+)
 
 _IMAGE_DIRECTIONS = {"left": (-1.0, 0.0), "right": (1.0, 0.0), "up": (0.0, -1.0), "down": (0.0, 1.0)}
 
@@ -190,6 +220,68 @@ def _number(text: str, spec: str, what: str) -> float:
     return _check_finite(text, f"camera preset '{spec}': {what}")
 
 
+_PIVOTED = ("arcball", "orbit", "move")
+_PRESET_NAMES = ("arcball", "orbit", "move", "dolly-zoom", "zoom", "static")
+
+
+def _split_pivot(camera: str) -> tuple[str, str | None]:
+    """``'arcball:left@6'`` -> ``('arcball:left', '6')`` for the presets that take ``@PIVOT``."""
+    if camera.split(":", 1)[0] in _PIVOTED and "@" in camera:
+        base, _, pivot = camera.rpartition("@")
+        return base, pivot.strip()
+    return camera, None
+
+
+def _pivot_depth(text: str | None, spec: str, subject_depth: float | None) -> float | None:
+    """The pivot depth of ``@PIVOT``: a positive number, or the subject depth for ``subject``."""
+    if text is None:
+        return None
+    if text == "subject":
+        if subject_depth is None:
+            raise InputError(
+                f"camera preset '{spec}': @subject needs the subject depth (a clip with depth); "
+                "give the pivot depth instead, e.g. @6"
+            )
+        d = _check_finite(subject_depth, f"camera preset '{spec}': subject depth")
+    else:
+        d = _number(text, spec, "pivot depth @PIVOT (a depth in scene units, or subject)")
+    if d <= 0:
+        raise InputError(f"camera preset '{spec}': the pivot depth must be positive, got {d:g}")
+    return d
+
+
+def expand_spec(spec: str) -> list[str]:
+    """The camera strings one ``--trajectory`` stands for: ``arcball:all[:DEG][@PIVOT][|...]`` (and
+    ``orbit:all:DEG...``) give the eight directions in the paper's order; anything else gives itself.
+
+    >>> expand_spec("arcball:all:20@subject")[:2]
+    ['arcball:left:20@subject', 'arcball:right:20@subject']
+    >>> expand_spec("zoom:2")
+    ['zoom:2']
+    """
+    if not isinstance(spec, str):
+        return [spec]
+    camera, retime = split_retime(spec.strip())
+    base, pivot = _split_pivot(camera)
+    name, *args = base.split(":")
+    if name not in ("arcball", "orbit") or not args or args[0] != "all":
+        return [spec]
+    tail = (":" + ":".join(args[1:]) if len(args) > 1 else "") + (f"@{pivot}" if pivot is not None else "")
+    tail += f"|{retime}" if retime is not None else ""
+    return [f"{name}:{d}{tail}" for d in ARCBALL_DIRECTIONS]
+
+
+def needs_subject_depth(spec: str) -> bool:
+    """Whether ``spec`` may use the subject depth d0 (the CLI then measures it from the clip's depth):
+    dolly-zoom, ``@subject``, keyframed moves (strings and gsdit-moves files)."""
+    if not isinstance(spec, str):
+        return False
+    camera, _ = split_retime(spec.strip())
+    base, pivot = _split_pivot(camera)
+    name = base.split(":", 1)[0]
+    return name in ("dolly-zoom", "move") or pivot == "subject" or is_moves_file(base)
+
+
 def make_trajectory(
     spec: str,
     num_frames: int,
@@ -202,7 +294,10 @@ def make_trajectory(
 
     Presets give relative-mode trajectories; a trajectory.json path gives what the file holds (validated
     against ``num_frames``; a global-mode file needs the clip's poses, see
-    :meth:`Trajectory.camera_from_source`). ``subject_depth`` is d0 of the dolly zoom.
+    :meth:`Trajectory.camera_from_source`). ``subject_depth`` is d0 of the dolly zoom, of ``@subject``
+    and of the keyframed moves' distance unit. A ``|`` re-timing suffix sets ``time`` (and, for slow
+    motion, the frame count: presets are built for the new count). ``arcball:all`` is refused: expand
+    it first with :func:`expand_spec`.
 
     The arcball of the paper turns 30° about the pivot (0, 0, 2) by the middle frame and comes back:
 
@@ -213,24 +308,75 @@ def make_trajectory(
     (np.float64(30.0), True)
     >>> make_trajectory("zoom:2", 3, None, 64, 48).K[:, 0, 0] / default_K(64, 48)[0, 0]
     array([1. , 1.5, 2. ])
+    >>> make_trajectory("static|slow:2", 3, None, 64, 48).time
+    array([0. , 0.5, 1. , 1.5, 2. ])
     """
     if not isinstance(spec, str) or not spec.strip():
         raise InputError(f"camera preset must be a non-empty string, got {spec!r}")
     spec = spec.strip()
     K = default_K(width, height) if K is None else validate_K(K, where="K", width=width, height=height)
-    name, *args = spec.split(":")
+    camera, retime = split_retime(spec)
+    if not camera:
+        raise InputError(f"camera preset '{spec}': no camera before '|' (e.g. 'arcball:left|freeze:24')")
+    base, pivot_text = _split_pivot(camera)
+    times = None
+    if retime is not None:
+        try:
+            times = retime_times(retime, _check_num_frames(num_frames))
+        except InputError as e:
+            raise InputError(f"camera preset '{spec}': {e}") from None
+    known = base.split(":", 1)[0] in _PRESET_NAMES
+    if base.lower().endswith(".json") or (not known and Path(base).is_file()):
+        if is_moves_file(base):
+            return load_moves(base, num_frames, K, subject_depth, retime=retime)
+        traj = load_trajectory(base, num_frames=num_frames)
+        if retime is None:
+            return traj
+        from_file = traj if times is None or len(times) == len(traj) else traj.resample(len(times))
+        if traj.time is not None:  # a file that re-times already: chain its own times
+            times = np.interp(times, np.arange(len(traj), dtype=np.float64), traj.time)
+        return Trajectory(from_file.c2w, from_file.K, times, traj.mode, f"{traj.name}-{retime_name(retime)}")
+    traj = _preset(spec, base, pivot_text, num_frames if times is None else len(times), K, subject_depth)
+    if times is None:
+        return traj
+    return Trajectory(traj.c2w, traj.K, times, traj.mode, f"{traj.name}-{retime_name(retime)}")
+
+
+def _preset(
+    spec: str, base: str, pivot_text: str | None, num_frames: int, K: np.ndarray, subject_depth: float | None
+) -> Trajectory:
+    """The camera of a preset string without its re-timing suffix (``base``, ``@PIVOT`` split off)."""
+    name, *args = base.split(":", 1 if base.startswith("move:") else -1)
 
     def expect(lo: int, hi: int, usage: str) -> None:
         if not lo <= len(args) <= hi:
             raise InputError(f"camera preset '{spec}': expected {usage}")
 
+    pivot = _pivot_depth(pivot_text, spec, subject_depth)
+    at = "" if pivot is None else f"-pivot{pivot:g}"
+    if name in ("arcball", "orbit") and args and args[0] == "all":
+        raise InputError(
+            f"camera preset '{spec}': '{name}:all' stands for 8 cameras; expand it with "
+            "gsdit.camera.expand_spec (the CLI does) or name one direction"
+        )
     if name == "arcball":
-        expect(1, 2, "arcball:DIR[:DEG] with DIR one of " + ", ".join(ARCBALL_DIRECTIONS))
+        expect(1, 2, "arcball:DIR[:DEG][@PIVOT] with DIR one of all, " + ", ".join(ARCBALL_DIRECTIONS))
         deg = _number(args[1], spec, "angle DEG") if len(args) == 2 else 30.0
-        return arcball(args[0], num_frames, deg)
+        traj = arcball(args[0], num_frames, deg, ARCBALL_PIVOT if pivot is None else (0.0, 0.0, pivot))
+        return Trajectory(traj.c2w, mode="relative", name=traj.name + at)
     if name == "orbit":
-        expect(2, 2, "orbit:DIR:DEG with DIR one of " + ", ".join(ARCBALL_DIRECTIONS))
-        return orbit(args[0], num_frames, _number(args[1], spec, "angle DEG"))
+        expect(2, 2, "orbit:DIR:DEG[@PIVOT] with DIR one of all, " + ", ".join(ARCBALL_DIRECTIONS))
+        deg = _number(args[1], spec, "angle DEG")
+        traj = orbit(args[0], num_frames, deg, ARCBALL_PIVOT if pivot is None else (0.0, 0.0, pivot))
+        return Trajectory(traj.c2w, mode="relative", name=traj.name + at)
+    if name == "move":
+        expect(1, 1, "move:MOVES or move:FRAME=MOVES,FRAME=MOVES[,linear|spline|slerp][@PIVOT]")
+        where = f"camera preset '{spec}'"
+        keys, interp = parse_keyframes(args[0], num_frames, where)
+        label = "move-" + "".join(c if c.isalnum() or c in "-." else "_" for c in args[0])[:60]
+        return keyframed_trajectory(keys, num_frames, K, subject_depth, interp, pivot, name=label + at)
+    if pivot is not None:
+        raise InputError(f"camera preset '{spec}': only arcball, orbit and move take @PIVOT")
     if name == "dolly-zoom":
         expect(1, 1, "dolly-zoom:FRACTION")
         return dolly_zoom(_number(args[0], spec, "FRACTION"), num_frames, K, subject_depth)
@@ -240,8 +386,6 @@ def make_trajectory(
     if name == "static":
         expect(0, 0, "static (no arguments)")
         return static(num_frames)
-    if spec.lower().endswith(".json") or Path(spec).is_file():
-        return load_trajectory(spec, num_frames=num_frames)
     raise InputError(
         f"unknown camera preset '{spec}'; expected one of {', '.join(PRESET_SPECS)} "
         "or a path to a trajectory.json"
