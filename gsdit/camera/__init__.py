@@ -1,4 +1,5 @@
-"""Cameras: pinhole intrinsics, SE(3) helpers, trajectories (presets and trajectory.json), previews.
+"""Cameras: pinhole intrinsics, SE(3) helpers, trajectories (presets, keyframed moves, re-timing,
+trajectory.json), previews.
 
 Conventions (DESIGN.md): OpenCV axes (x right, y down, z forward), 4×4 float64 camera-to-world poses,
 continuous pixel coordinates with a centred principal point at (W/2, H/2).
@@ -16,17 +17,36 @@ from gsdit.camera.intrinsics import (
     unproject,
     validate_K,
 )
+from gsdit.camera.moves import (
+    MOVE_NAMES,
+    Keyframe,
+    keyframed_trajectory,
+    load_moves,
+    parse_keyframes,
+    parse_moves,
+)
 from gsdit.camera.presets import (
     ARCBALL_DIRECTIONS,
     ARCBALL_PIVOT,
     arcball,
     dolly_zoom,
+    expand_spec,
     make_trajectory,
+    needs_subject_depth,
     orbit,
     static,
     zoom,
 )
-from gsdit.camera.preview import preview_trajectory
+from gsdit.camera.preview import describe_trajectory, preview_trajectory
+from gsdit.camera.retime import (
+    apply_retime,
+    describe_retime,
+    retime_freeze,
+    retime_reverse,
+    retime_slow,
+    retime_times,
+    split_retime,
+)
 from gsdit.camera.se3 import (
     interpolate_se3,
     invert_se3,
@@ -66,5 +86,21 @@ __all__ = [
     "zoom",
     "static",
     "make_trajectory",
+    "expand_spec",
+    "needs_subject_depth",
+    "MOVE_NAMES",
+    "Keyframe",
+    "parse_moves",
+    "parse_keyframes",
+    "keyframed_trajectory",
+    "load_moves",
+    "split_retime",
+    "retime_times",
+    "retime_freeze",
+    "retime_slow",
+    "retime_reverse",
+    "apply_retime",
+    "describe_retime",
     "preview_trajectory",
+    "describe_trajectory",
 ]

@@ -250,6 +250,15 @@ def _pivot_depth(text: str | None, spec: str, subject_depth: float | None) -> fl
     return d
 
 
+def _move_label(body: str, num_keys: int) -> str:
+    """A short name: ``move-pan-left20_dolly0.3``, or ``move-3keys-<last key>`` for keyframes."""
+    items = [i for i in body.split(",") if "=" in i or ":" in i or i.strip() == "static"]
+    last = items[-1].partition("=")[2] if "=" in items[-1] else items[-1]
+    text = last.replace(":", "").replace("+", "_").strip()
+    text = "".join(c for c in text if c.isalnum() or c in "-._")[:48]
+    return f"move-{num_keys}keys-{text}" if "=" in body else f"move-{text}"
+
+
 def expand_spec(spec: str) -> list[str]:
     """The camera strings one ``--trajectory`` stands for: ``arcball:all[:DEG][@PIVOT][|...]`` (and
     ``orbit:all:DEG...``) give the eight directions in the paper's order; anything else gives itself.
@@ -373,7 +382,7 @@ def _preset(
         expect(1, 1, "move:MOVES or move:FRAME=MOVES,FRAME=MOVES[,linear|spline|slerp][@PIVOT]")
         where = f"camera preset '{spec}'"
         keys, interp = parse_keyframes(args[0], num_frames, where)
-        label = "move-" + "".join(c if c.isalnum() or c in "-." else "_" for c in args[0])[:60]
+        label = _move_label(args[0], len(keys))
         return keyframed_trajectory(keys, num_frames, K, subject_depth, interp, pivot, name=label + at)
     if pivot is not None:
         raise InputError(f"camera preset '{spec}': only arcball, orbit and move take @PIVOT")

@@ -12,13 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from gsdit.camera.intrinsics import default_K, validate_K
+from gsdit.camera.intrinsics import default_K, fov_from_K, validate_K
+from gsdit.camera.retime import describe_retime
 from gsdit.camera.se3 import invert_se3, rotation_angle, transform_points
 from gsdit.camera.trajectory import Trajectory, validate_trajectory
 from gsdit.errors import InputError
 from gsdit.io.atomic import save_figure
 
-__all__ = ["preview_trajectory", "estimate_pivot"]
+__all__ = ["preview_trajectory", "estimate_pivot", "describe_trajectory"]
 
 
 def estimate_pivot(c2w: np.ndarray, min_angle_deg: float = 1.0) -> np.ndarray | None:  # c2w: [T,4,4] -> [3]
@@ -40,6 +41,54 @@ def estimate_pivot(c2w: np.ndarray, min_angle_deg: float = 1.0) -> np.ndarray | 
     if np.any(miss > 1e-3 * np.linalg.norm(X - c, axis=1) + 1e-9):
         return None
     return X
+
+
+def _range(v: np.ndarray, fmt: str = ".4g") -> str:
+    lo, hi = float(np.min(v)), float(np.max(v))
+    return f"{lo:{fmt}}" if lo == hi else f"{lo:{fmt}} … {hi:{fmt}}"
+
+
+def describe_trajectory(
+    traj: Trajectory,
+    K: np.ndarray | None = None,  # [3, 3] source intrinsics, for a trajectory that keeps them (K None)
+    width: int | None = None,
+    height: int | None = None,
+) -> str:
+    """A few lines on ``traj`` for ``gsdit trajectory preview``/``validate``: name, frames and mode,
+    intrinsics range (and field of view with the image size), re-timing kind and source-time range, and
+    how far the new camera gets from the source one (relative mode)."""
+    validate_trajectory(traj)
+    T = len(traj)
+    mode = {
+        "relative": "relative (offsets from the source camera at each frame's source time)",
+        "global": "global (absolute poses in the clip's world)",
+    }[traj.mode]
+    lines = [f"{traj.name}: {T} frame{'s' if T != 1 else ''}, mode {mode}"]
+    Ks = traj.K if traj.K is not None else (None if K is None else validate_K(K, where="K")[None])
+    if Ks is None:
+        lines.append("  K: the source camera's (not stored)")
+    else:
+        own = "per frame" if traj.K is not None else "the source camera's"
+        lines.append(
+            f"  K ({own}): fx {_range(Ks[:, 0, 0])} px, fy {_range(Ks[:, 1, 1])} px, "
+            f"principal point ({_range(Ks[:, 0, 2])}, {_range(Ks[:, 1, 2])})"
+        )
+        if width is not None and height is not None:
+            fovs = np.array([fov_from_K(k, width, height) for k in Ks])
+            lines.append(
+                f"  field of view at {width}x{height}: {_range(fovs[:, 0], '.3g')}° horizontal, "
+                f"{_range(fovs[:, 1], '.3g')}° vertical"
+            )
+    s = traj.source_times()
+    span = f"{s[0]:.4g} → {s[-1]:.4g}" if np.all(np.diff(s) >= 0) or np.all(np.diff(s) <= 0) else _range(s)
+    lines.append(f"  re-timing: {describe_retime(traj.time)}; source time {span}")
+    if traj.mode == "relative":
+        angle = np.degrees(rotation_angle(traj.c2w[:, :3, :3]))
+        dist = np.linalg.norm(traj.c2w[:, :3, 3], axis=1)
+        lines.append(
+            f"  from the source camera: up to {angle.max():.3g}° turned, {dist.max():.4g} scene units moved"
+        )
+    return "\n".join(lines)
 
 
 def _to_plot(p: np.ndarray) -> np.ndarray:  # [..., 3] camera coords (x right, y down, z fwd) -> plot coords
@@ -166,7 +215,9 @@ def preview_trajectory(
     fdepth = max(0.14 * size, 0.06 * float(np.ptp(box, axis=0).max()))
 
     # 3. The 3D panel.
-    gs = fig.add_gridspec(2, 2, width_ratios=(1.55, 1.0))
+    retimed = any(tr.time is not None for tr in trajs)
+    rows = 3 if retimed else 2
+    gs = fig.add_gridspec(rows, 2, width_ratios=(1.55, 1.0))
     ax = fig.add_subplot(gs[:, 0], projection="3d")
     cmap = colormaps["viridis"]
     line_colours = [colormaps["tab10"](i % 10) for i in range(len(trajs))]
@@ -284,6 +335,18 @@ def preview_trajectory(
     axa.set_ylabel("angle from source view (°)")
     axa.set_xlabel("frame t")
     axa.grid(alpha=0.3)
+    if retimed:  # source time vs output frame: freeze = flat, slow motion = shallow, reverse = falling
+        axt = fig.add_subplot(gs[2, 1], sharex=axf)
+        axa.set_xlabel("")
+        for tr, colour in zip(trajs, line_colours, strict=True):
+            t = np.arange(len(tr))
+            label = describe_retime(tr.time)
+            axt.plot(t, tr.source_times(), marker=".", ms=3, lw=1.2, color=colour, label=label)
+        axt.set_ylabel("source time")
+        axt.set_xlabel("output frame t")
+        axt.set_title("re-timing", fontsize=10)
+        axt.legend(fontsize=7, loc="best")
+        axt.grid(alpha=0.3)
     if all(r is None for r in rels):
         axa.text(0.5, 0.5, "needs source poses", transform=axa.transAxes, ha="center", color="0.4")
 

@@ -150,22 +150,20 @@ def retime_name(text: str) -> str:
 
 
 def describe_retime(time: np.ndarray | None) -> str:
-    """What a time array does, in words: none, freeze at T, slow motion ×F, fast ×F, reverse, custom."""
+    """The kind of re-timing of a time array, in words: none, freeze (bullet time) at T, slow motion ×F,
+    fast ×F, reverse (and combinations such as "reverse, slow motion ×2"), or custom."""
     if time is None:
-        return "none (frame t shows source frame t)"
+        return "none"
     s = np.asarray(time, dtype=np.float64)
     if len(s) < 2:
         return f"single frame at source time {s[0]:g}"
     if np.ptp(s) == 0.0:
         return f"freeze (bullet time) at source time {s[0]:g}"
     d = np.diff(s)
-    if np.allclose(d, d[0], rtol=1e-9, atol=1e-12):
-        rate = float(d[0])
-        sense = "reverse, " if rate < 0 else ""
-        speed = abs(rate)
-        if math.isclose(speed, 1.0, rel_tol=1e-9):
-            what = "reverse" if rate < 0 else "none (1 source frame per frame)"
-            return f"{what}, from {s[0]:g} to {s[-1]:g}"
-        kind = f"slow motion ×{1 / speed:.4g}" if speed < 1 else f"fast ×{speed:.4g}"
-        return f"{sense}{kind}, source time {s[0]:g} → {s[-1]:g}"
-    return f"custom, source time {s.min():g} … {s.max():g}"
+    if not np.allclose(d, d[0], rtol=1e-9, atol=1e-12):
+        return "custom"
+    speed = abs(float(d[0]))
+    parts = ["reverse"] if d[0] < 0 else []
+    if not math.isclose(speed, 1.0, rel_tol=1e-9):
+        parts.append(f"slow motion ×{1 / speed:.4g}" if speed < 1 else f"fast ×{speed:.4g}")
+    return ", ".join(parts) or "none"
