@@ -46,7 +46,7 @@ import numpy as np
 
 from gsdit.camera.intrinsics import default_K, validate_K
 from gsdit.camera.moves import is_moves_file, keyframed_trajectory, load_moves, parse_keyframes
-from gsdit.camera.retime import retime_name, retime_times, split_retime
+from gsdit.camera.retime import apply_retime, retime_name, retime_times, split_retime
 from gsdit.camera.se3 import rotation_about_axis
 from gsdit.camera.trajectory import Trajectory, _check_num_frames, load_trajectory
 from gsdit.errors import InputError
@@ -225,8 +225,8 @@ _PRESET_NAMES = ("arcball", "orbit", "move", "dolly-zoom", "zoom", "static")
 
 
 def _split_pivot(camera: str) -> tuple[str, str | None]:
-    """``'arcball:left@6'`` -> ``('arcball:left', '6')`` for the presets that take ``@PIVOT``."""
-    if camera.split(":", 1)[0] in _PIVOTED and "@" in camera:
+    """``'arcball:left@6'`` -> ``('arcball:left', '6')`` for preset names (not for file paths)."""
+    if camera.split(":", 1)[0] in _PRESET_NAMES and "@" in camera:
         base, _, pivot = camera.rpartition("@")
         return base, pivot.strip()
     return camera, None
@@ -339,12 +339,10 @@ def make_trajectory(
         if is_moves_file(base):
             return load_moves(base, num_frames, K, subject_depth, retime=retime)
         traj = load_trajectory(base, num_frames=num_frames)
-        if retime is None:
-            return traj
-        from_file = traj if times is None or len(times) == len(traj) else traj.resample(len(times))
-        if traj.time is not None:  # a file that re-times already: chain its own times
-            times = np.interp(times, np.arange(len(traj), dtype=np.float64), traj.time)
-        return Trajectory(from_file.c2w, from_file.K, times, traj.mode, f"{traj.name}-{retime_name(retime)}")
+        try:  # the file's own frames (and times, if it re-times already) are re-timed
+            return apply_retime(traj, retime, num_frames)
+        except InputError as e:
+            raise InputError(f"camera preset '{spec}': {e}") from None
     traj = _preset(spec, base, pivot_text, num_frames if times is None else len(times), K, subject_depth)
     if times is None:
         return traj
@@ -361,6 +359,8 @@ def _preset(
         if not lo <= len(args) <= hi:
             raise InputError(f"camera preset '{spec}': expected {usage}")
 
+    if pivot_text is not None and name not in _PIVOTED:
+        raise InputError(f"camera preset '{spec}': only arcball, orbit and move take @PIVOT")
     pivot = _pivot_depth(pivot_text, spec, subject_depth)
     at = "" if pivot is None else f"-pivot{pivot:g}"
     if name in ("arcball", "orbit") and args and args[0] == "all":
@@ -384,8 +384,6 @@ def _preset(
         keys, interp = parse_keyframes(args[0], num_frames, where)
         label = _move_label(args[0], len(keys))
         return keyframed_trajectory(keys, num_frames, K, subject_depth, interp, pivot, name=label + at)
-    if pivot is not None:
-        raise InputError(f"camera preset '{spec}': only arcball, orbit and move take @PIVOT")
     if name == "dolly-zoom":
         expect(1, 1, "dolly-zoom:FRACTION")
         return dolly_zoom(_number(args[0], spec, "FRACTION"), num_frames, K, subject_depth)
