@@ -186,7 +186,7 @@ def parse_moves(text: str, where: str = "moves") -> np.ndarray:  # -> [len(CHANN
         raise InputError(f"{where}: empty move; expected e.g. pan-left:20 or static")
     for part in text.strip().split("+"):
         name, sep, amount = part.strip().partition(":")
-        _add_move(state, name, _amount(amount, f"{where}: {part}") if sep else None, where)
+        _add_move(state, name, _amount(amount, f"{where}: '{part.strip()}'") if sep else None, where)
     return state
 
 
@@ -197,7 +197,7 @@ def _frame_index(text: object, num_frames: int, where: str) -> int:
         if s == "end":
             return last
         if s.endswith("%"):
-            p = _amount(s[:-1], f"{where}: {s}")
+            p = _amount(s[:-1], f"{where}: '{s}'")
             if not 0.0 <= p <= 100.0:
                 raise InputError(f"{where}: {s} must lie between 0% and 100%")
             return int(math.floor(p / 100.0 * last + 0.5))
@@ -241,7 +241,7 @@ def parse_keyframes(text: str, num_frames: int, where: str = "move") -> tuple[li
         frame, sep, moves = item.partition("=")
         if not sep:
             raise InputError(f"{where}: '{item}' is not FRAME=MOVES (e.g. 24=pan-left:20)")
-        keys.append(Keyframe(_frame_index(frame, T, where), tuple(parse_moves(moves, f"{where}: {item}"))))
+        keys.append(Keyframe(_frame_index(frame, T, where), tuple(parse_moves(moves, f"{where}: '{item}'"))))
     return _check_keys(keys, where), interp
 
 
