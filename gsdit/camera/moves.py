@@ -318,8 +318,8 @@ def keyframed_trajectory(
     needs = moves_need_subject_depth(keys, pivot)
     if needs and subject_depth is None:
         raise InputError(
-            f"{name}: distances are in subject-distance units and need the subject depth d0 "
-            "(a clip with depth, or --subject)"
+            f"{name}: needs the subject depth d0 (distances are in subject-distance units and orbits "
+            "turn about the subject unless @PIVOT); use a clip with depth"
         )
     d0 = 1.0 if subject_depth is None else float(subject_depth)
     if needs and not (math.isfinite(d0) and d0 > 0):

@@ -34,7 +34,10 @@ source-camera coordinates (x right, y down, z forward). Let u(t) = t/(T−1) ∈
 
 Any of these takes re-timing suffixes after ``|`` (:mod:`gsdit.camera.retime`; quote in a shell):
 ``'arcball:left|freeze:24'`` (bullet time), ``'orbit:left:30|slow:2'`` ((N−1)·2+1 frames at half
-speed), ``'static|reverse'``; they apply left to right.
+speed), ``'static|reverse'``; they apply left to right. In full a string reads::
+
+    CAMERA[@PIVOT][|RETIME]...        e.g.  'arcball:left:20@subject|freeze:24'
+                                            'move:0=static,end=orbit-left:30+zoom:1.3@6|slow:2|reverse'
 """
 
 from __future__ import annotations
@@ -362,7 +365,7 @@ def _preset(
     if pivot_text is not None and name not in _PIVOTED:
         raise InputError(f"camera preset '{spec}': only arcball, orbit and move take @PIVOT")
     pivot = _pivot_depth(pivot_text, spec, subject_depth)
-    at = "" if pivot is None else f"-pivot{pivot:g}"
+    at = "" if pivot is None else "-pivot-subject" if pivot_text == "subject" else f"-pivot{pivot:g}"
     if name in ("arcball", "orbit") and args and args[0] == "all":
         raise InputError(
             f"camera preset '{spec}': '{name}:all' stands for 8 cameras; expand it with "
