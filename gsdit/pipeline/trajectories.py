@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gsdit.camera import Trajectory, make_trajectory
+from gsdit.camera import Trajectory, apply_retime, expand_spec, is_moves_file, make_trajectory, split_retime
 from gsdit.camera.formats import (
     ImportContext,
     anchor_to_first,
@@ -175,18 +175,20 @@ def trajectories_for(opts: CameraOptions, shot: Shot) -> list[Trajectory]:
     if not opts.trajectory and opts.trajectory_from is None:
         raise InputError("pass at least one --trajectory (a preset such as arcball:left, input, or a file)")
     out: list[Trajectory] = []
-    for spec in opts.trajectory:
-        if spec == "input":
+    specs = [one for spec in opts.trajectory for one in expand_spec(spec)]  # arcball:all -> 8 cameras
+    for spec in specs:
+        camera, retime = split_retime(spec)
+        if camera == "input":
             if shot.c2w is None:
                 raise InputError("--trajectory input needs a posed clip (an RGB-D folder or --poses)")
-            out.append(Trajectory(c2w=shot.c2w.copy(), mode="global", name="input"))
-        elif Path(spec).is_file():
-            out += read_trajectory_file(Path(spec), shot, opts)
-        else:
-            d0 = shot.subject_depth
-            out.append(
-                make_trajectory(spec, shot.num_frames, shot.K, shot.width, shot.height, subject_depth=d0)
-            )
+            traj = Trajectory(c2w=shot.c2w.copy(), mode="global", name="input")
+            out.append(apply_retime(traj, retime, shot.num_frames))
+        elif Path(camera).is_file() and not is_moves_file(Path(camera)):
+            trajs = read_trajectory_file(Path(camera), shot, opts)
+            out += [apply_retime(t, retime, shot.num_frames) for t in trajs]
+        else:  # presets, keyframed moves and gsdit-moves files, re-timing included
+            T, K, W, H = shot.num_frames, shot.K, shot.width, shot.height
+            out.append(make_trajectory(spec, T, K, W, H, subject_depth=shot.subject_depth))
     if opts.trajectory_from is not None:
         out.append(recording_cameras(opts.trajectory_from, shot, opts))
     return out
