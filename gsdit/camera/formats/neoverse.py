@@ -264,7 +264,7 @@ def _detect(path: Path, head: str) -> bool:
         return False
     kfs, traj = data.get("keyframes"), data.get("trajectory")
     if isinstance(kfs, list) and kfs and all(isinstance(k, dict) and len(k) == 1 for k in kfs):
-        return all(isinstance(next(iter(k.values())), list) for k in kfs)
+        return all(next(iter(k)).strip().isdigit() and isinstance(next(iter(k.values())), list) for k in kfs)
     return isinstance(traj, dict) and bool({"file", "frame_indices", "frame_matrices"} & set(traj))
 
 
