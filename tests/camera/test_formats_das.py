@@ -179,4 +179,5 @@ def test_detection(tmp_path):
     ]:
         (tmp_path / name).write_text(text)
         assert not detect(tmp_path / name, text)
+    (tmp_path / "d.txt").write_text("trans 0 0 1; rot y 3\nspiral 2")
     assert detect(tmp_path / "d.txt", "trans 0 0 1; rot y 3\nspiral 2")

@@ -252,3 +252,26 @@ def test_npz_malformed(tmp_path):
     (tmp_path / "c.npz").write_bytes(b"not a zip")
     with pytest.raises(InputError, match="not a readable .npz"):
         read_cameras(path)
+
+
+I3, I4 = np.eye(3).tolist(), np.eye(4).tolist()
+RE10K_LINE = "0 0.5 0.9 0.5 0.5 0 0 1 0 0 0 0 1 0 0 0 0 1 0\n"
+OTHERS = {
+    "re10k.txt": "https://www.youtube.com/watch?v=x\n" + RE10K_LINE * 3,
+    "transforms.json": json.dumps({"fl_x": 500, "frames": [{"file_path": "a.png", "transform_matrix": I4}]}),
+    "camera_path.json": json.dumps(
+        {"render_height": 480, "keyframes": [{"matrix": "[]", "fov": 50}], "camera_path": [{"fov": 50}]}
+    ),
+    "gen3c.json": json.dumps({"loop": False, "path": [{"R": [0, 0, 0, 1], "T": [0, 0, 0], "fov": 50}]}),
+    "cam_info.json": json.dumps({"intrinsic": I3, "extrinsic": [I4]}),
+    "gsdit.json": json.dumps({"format": "gsdit-trajectory", "version": 1, "frames": [{"c2w": I4}]}),
+}
+
+
+@pytest.mark.parametrize("name", sorted(OTHERS))
+def test_detectors_of_these_formats_decline_the_others(tmp_path, name):
+    path = tmp_path / name
+    path.write_text(OTHERS[name])
+    head = path.read_text()
+    for fmt in ("recammaster", "trajectorycrafter", "viewcrafter", "neoverse", "das"):
+        assert not formats()[fmt].detect(path, head), (fmt, name)

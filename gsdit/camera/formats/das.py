@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from gsdit.camera.formats.base import CameraFormat, ImportContext, read_text
-from gsdit.camera.formats.shared_b import rot4
+from gsdit.camera.formats.shared_b import fits_head, rot4
 from gsdit.camera.se3 import invert_se3, rigidity_error
 from gsdit.camera.trajectory import Trajectory
 from gsdit.errors import InputError
@@ -138,7 +138,7 @@ def parse_das(text: str, num_frames: int = DAS_NUM_FRAMES, name: str = "das") ->
 
 
 def _detect(path: Path, head: str) -> bool:
-    if path.suffix.lower() != ".txt" or len(head) >= 4096:
+    if path.suffix.lower() != ".txt" or not fits_head(path):
         return False
     segments = [s.split() for s in _SPLIT.split(head) if s.strip()]
     return bool(segments) and all(s[0].lower() in _KEYWORDS for s in segments)

@@ -163,7 +163,7 @@ def _npz(path: Path, rel: object) -> tuple[object, object]:
     if not isinstance(rel, str):
         raise InputError(f"{where} must be a relative path string, got {rel!r}")
     npz = inside(path.parent, rel, where)
-    if not npz.is_file() and (path.parent / Path(rel).name).is_file() and not Path(rel).is_absolute():
+    if not npz.is_file() and (path.parent / Path(rel).name).is_file():
         logger.warning("%s: %s not found beside the JSON; using %s", where, rel, Path(rel).name)
         npz = inside(path.parent, Path(rel).name, where)
     if not npz.is_file():

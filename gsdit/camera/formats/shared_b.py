@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gsdit.camera.formats.base import read_text
+from gsdit.camera.formats.base import HEAD_BYTES, read_text
 from gsdit.camera.trajectory import Trajectory
 from gsdit.errors import InputError
 
-__all__ = ["rot4", "trans4", "load_json", "finite", "fit_length", "MAX_JSON_BYTES"]
+__all__ = ["rot4", "trans4", "load_json", "finite", "fit_length", "fits_head", "MAX_JSON_BYTES"]
 
 MAX_JSON_BYTES = 64 * 1024 * 1024
 """Larger JSON files are refused before parsing (no camera path of 100k frames is that big)."""
@@ -71,3 +71,11 @@ def fit_length(traj: Trajectory, num_frames: int | None) -> Trajectory:
     if num_frames is None or num_frames == len(traj):
         return traj
     return traj.resample(num_frames)
+
+
+def fits_head(path: Path) -> bool:
+    """True when the whole file is within the bytes a detector sees (small text formats)."""
+    try:
+        return Path(path).stat().st_size <= HEAD_BYTES
+    except OSError:
+        return False

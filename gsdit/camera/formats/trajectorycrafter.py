@@ -39,7 +39,7 @@ import numpy as np
 from scipy.interpolate import UnivariateSpline
 
 from gsdit.camera.formats.base import CameraFormat, ImportContext, read_text
-from gsdit.camera.formats.shared_b import rot4, trans4
+from gsdit.camera.formats.shared_b import fits_head, rot4, trans4
 from gsdit.camera.se3 import invert_se3
 from gsdit.camera.trajectory import Trajectory
 from gsdit.errors import InputError
@@ -74,7 +74,7 @@ def _numbers(line: str) -> list[float] | None:
 
 def _is_traj_txt(path: Path, head: str) -> bool:
     """A ``.txt`` of exactly three non-blank lines of numbers (the whole file fits in the head)."""
-    if path.suffix.lower() != ".txt" or len(head) >= 4096:
+    if path.suffix.lower() != ".txt" or not fits_head(path):
         return False
     lines = [line for line in head.splitlines() if line.strip()]
     return len(lines) == 3 and all(_numbers(line) is not None for line in lines)
@@ -166,17 +166,17 @@ def _radius(path: Path, ctx: ImportContext, tool: str, scale: float) -> float:
     return float(d) * scale
 
 
-def _frames(ctx: ImportContext, default: int) -> int:
+def _frames(path: Path, ctx: ImportContext, default: int) -> int:
     n = default if ctx.num_frames is None else ctx.num_frames
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2:
-        raise InputError(f"a traj.txt path needs at least 2 frames, got {n!r}")
+        raise InputError(f"{path}: a traj.txt path needs at least 2 frames, got {n!r}")
     return int(n)
 
 
 def _read_trajectorycrafter(path: Path, ctx: ImportContext) -> list[Trajectory]:
     theta, phi, r = parse_traj_txt(read_text(path), str(path))
     radius = _radius(path, ctx, "TrajectoryCrafter", TC_RADIUS_SCALE)
-    n = _frames(ctx, TC_NUM_FRAMES)
+    n = _frames(path, ctx, TC_NUM_FRAMES)
     r_scaled = [v * radius for v in r]  # scaled before the spline, as demo.py does
     poses = trajectorycrafter_poses(
         resample_line(theta, n), resample_line(phi, n), resample_line(r_scaled, n), radius
@@ -187,7 +187,7 @@ def _read_trajectorycrafter(path: Path, ctx: ImportContext) -> list[Trajectory]:
 def _read_viewcrafter(path: Path, ctx: ImportContext) -> list[Trajectory]:
     phi, theta, d_r = parse_traj_txt(read_text(path), str(path))
     radius = _radius(path, ctx, "ViewCrafter", VC_CENTER_SCALE)
-    n = _frames(ctx, VC_NUM_FRAMES)
+    n = _frames(path, ctx, VC_NUM_FRAMES)
     poses = viewcrafter_poses(resample_line(phi, n), resample_line(theta, n), resample_line(d_r, n), radius)
     return [Trajectory(poses, None, None, "relative", path.stem)]
 
