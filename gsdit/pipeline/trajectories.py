@@ -6,7 +6,9 @@ Rules (docs/cameras.md):
 - a ``--trajectory`` that names an existing file is read by :func:`gsdit.camera.formats.read_cameras`
   (format by content, or ``--from``); a file of another tool holds poses in a world of its own, so its
   cameras become offsets from its first camera (relative mode: the first camera is the source camera);
-  gsdit's own JSON is taken as it is (a global one needs a posed clip);
+  gsdit's own JSON is taken as it is (a global one needs a posed clip), and so is a NeoVerse file (its
+  world is the first source camera already); ``das:"trans 0 0 0.5; rot y 20"`` is a Diffusion-as-Shader
+  motion string;
 - a path with another number of frames than the clip (and no re-timing) is resampled to the clip's length
   along the path (:meth:`~gsdit.camera.trajectory.Trajectory.resample`);
 - ``--trajectory-from`` takes an RGB-D folder or a camera-path file, makes its cameras relative to its
@@ -25,13 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
-from gsdit.camera import Trajectory, apply_retime, expand_spec, is_moves_file, make_trajectory, split_retime
+from gsdit.camera import Trajectory, apply_retime, expand_spec, make_trajectory, split_retime
 from gsdit.camera.formats import (
     ImportContext,
     anchor_to_first,
     detect_format,
     get_format,
 )
+from gsdit.camera.formats.das import parse_das
+from gsdit.camera.moves import is_moves_file
 from gsdit.camera.se3 import invert_se3
 from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
@@ -105,7 +109,11 @@ def read_trajectory_file(
     trajs = fmt.read(path, ctx)
     if not trajs:
         raise InputError(f"{path}: holds no camera path")
-    if fmt.name != "gsdit" and not keep_world:
+    if fmt.name == "neoverse":  # its world is the first source camera: offsets from it, as they are
+        trajs = [
+            Trajectory(t.c2w, t.K, t.time, "relative", t.name) if t.mode == "global" else t for t in trajs
+        ]
+    elif fmt.name not in ("gsdit", "gsdit-moves") and not keep_world:
         trajs = [anchor_to_first(t) for t in trajs]
     return trajs if shot is None else [_fit_length(t, shot.num_frames) for t in trajs]
 
@@ -183,6 +191,10 @@ def trajectories_for(opts: CameraOptions, shot: Shot) -> list[Trajectory]:
                 raise InputError("--trajectory input needs a posed clip (an RGB-D folder or --poses)")
             traj = Trajectory(c2w=shot.c2w.copy(), mode="global", name="input")
             out.append(apply_retime(traj, retime, shot.num_frames))
+        elif camera.startswith("das:"):  # a Diffusion-as-Shader motion string
+            out.append(
+                apply_retime(parse_das(camera[4:].strip("\"' "), shot.num_frames), retime, shot.num_frames)
+            )
         elif Path(camera).is_file() and not is_moves_file(Path(camera)):
             trajs = read_trajectory_file(Path(camera), shot, opts)
             out += [apply_retime(t, retime, shot.num_frames) for t in trajs]
