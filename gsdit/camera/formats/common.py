@@ -1,0 +1,179 @@
+"""Small helpers shared by the format modules: JSON and number parsing with one-line errors, rigidity
+checks, quaternions, the OpenGL↔OpenCV axis flip, and the image size a reader scales K to.
+
+Every checker takes ``where``: the file and the key or line (``"cams.json: frames[3].transform_matrix"``),
+so that the :class:`~gsdit.errors.InputError` it raises is one line naming both.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from gsdit.camera.formats.base import ExportContext, ImportContext, read_text
+from gsdit.camera.se3 import rigidity_error
+from gsdit.camera.trajectory import RIGID_TOL, Trajectory
+from gsdit.errors import InputError
+
+__all__ = [
+    "GL_TO_CV",
+    "load_json",
+    "is_number",
+    "number",
+    "matrix",
+    "check_rigid",
+    "quat_xyzw_to_rotation",
+    "rotation_to_quat_xyzw",
+    "clip_size",
+    "json_suffix",
+    "export_K",
+]
+
+GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+"""Right-multiply a c2w by this to swap OpenGL camera axes (x right, y up, z back) for OpenCV's (x right,
+y down, z forward), or back: it is its own inverse."""
+
+
+def json_suffix(path: Path) -> bool:
+    return path.suffix.lower() == ".json"
+
+
+def load_json(path: Path) -> object:
+    """The parsed JSON of ``path``; one line naming the file and the line of a syntax error."""
+    text = read_text(path)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise InputError(f"{path} is not valid JSON (line {e.lineno}: {e.msg})") from None
+    except RecursionError:
+        raise InputError(f"{path} is not valid JSON (nested too deeply)") from None
+
+
+def is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def number(v: object, where: str, positive: bool = False) -> float:
+    """``v`` as a finite float (``positive``: > 0), else InputError naming ``where``."""
+    if not is_number(v):
+        raise InputError(f"{where} must be a number, got {_show(v)}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise InputError(f"{where} must be finite, got {x}")
+    if positive and x <= 0:
+        raise InputError(f"{where} must be positive, got {x:g}")
+    return x
+
+
+def matrix(v: object, shape: tuple[int, ...], where: str) -> np.ndarray:
+    """A nested list (or flat list with ``len == prod(shape)``) of finite numbers as a float64 array."""
+    arr = _nested(v, shape)
+    if arr is None:
+        flat = int(np.prod(shape))
+        if isinstance(v, list) and len(v) == flat and all(is_number(x) for x in v) and len(shape) > 1:
+            arr = np.array(v, dtype=np.float64).reshape(shape)
+        else:
+            dims = "x".join(str(n) for n in shape)
+            raise InputError(f"{where} must be a {dims} list of numbers, got {_show(v)}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{where} has non-finite values (NaN or inf)")
+    return arr
+
+
+def _nested(v: object, shape: tuple[int, ...]) -> np.ndarray | None:
+    if len(shape) == 1:
+        if isinstance(v, list) and len(v) == shape[0] and all(is_number(x) for x in v):
+            return np.array(v, dtype=np.float64)
+        return None
+    if not (isinstance(v, list) and len(v) == shape[0]):
+        return None
+    rows = [_nested(r, shape[1:]) for r in v]
+    return None if any(r is None for r in rows) else np.stack(rows)
+
+
+def _show(v: object, limit: int = 60) -> str:
+    s = repr(v)
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+def check_rigid(T: np.ndarray, where: str, tol: float = RIGID_TOL) -> np.ndarray:
+    """``T`` [4, 4] if it is a rigid transform (as :func:`validate_trajectory` checks), else InputError."""
+    orth, det, row = rigidity_error(T)
+    if max(orth, det, row) > tol:
+        if not np.all(np.isfinite(T)):
+            raise InputError(f"{where} has non-finite values (NaN or inf)")
+        raise InputError(
+            f"{where} is not a rigid transform (|RᵀR − I| = {orth:.2g}, det R = "
+            f"{np.linalg.det(T[:3, :3]):.6g}, last row {np.round(T[3], 6).tolist()})"
+        )
+    return T
+
+
+def quat_xyzw_to_rotation(q: np.ndarray, where: str) -> np.ndarray:  # [4] (x, y, z, w) -> [3, 3]
+    """Rotation of the quaternion (x, y, z, w), normalised first (as glm's ``to_mat3(normalize(q))``)."""
+    q = np.asarray(q, dtype=np.float64).reshape(4)
+    n = float(np.linalg.norm(q))
+    if not math.isfinite(n) or n < 1e-8:
+        raise InputError(f"{where} must be a non-zero quaternion [qx, qy, qz, qw], got {q.tolist()}")
+    x, y, z, w = q / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rotation_to_quat_xyzw(R: np.ndarray) -> np.ndarray:  # [3, 3] -> [4] (x, y, z, w), w >= 0
+    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method, numerically stable)."""
+    R = np.asarray(R, dtype=np.float64)
+    tr = float(np.trace(R))
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-300))
+        q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
+        q[i] = 0.25 * s
+        q[j] = (R[j, i] + R[i, j]) / s
+        q[k] = (R[k, i] + R[i, k]) / s
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return -q if q[3] < 0 else q
+
+
+def clip_size(ctx: ImportContext, default: tuple[int, int], what: str) -> tuple[int, int]:
+    """(W, H) the reader's K refers to: the clip's (``ctx``) when known, else the format's ``default``.
+
+    ``what`` names the format in the message of a half-given size.
+    """
+    if ctx.width is None and ctx.height is None:
+        return default
+    if ctx.width is None or ctx.height is None:
+        raise InputError(f"{what}: give both the clip's width and height, got {ctx.width}x{ctx.height}")
+    w, h = ctx.width, ctx.height
+    if any(isinstance(v, bool) or not isinstance(v, int | np.integer) for v in (w, h)):
+        raise InputError(f"{what}: the clip size must be whole pixels, got {w}x{h}")
+    if w <= 0 or h <= 0:
+        raise InputError(f"{what}: the clip size must be positive, got {w}x{h}")
+    return int(w), int(h)
+
+
+def export_K(traj: Trajectory, ctx: ExportContext, where: str, fmt: str) -> np.ndarray:  # [T, 3, 3]
+    """The K a writer stores: the trajectory's, else the source K of ``ctx``; refused with skew."""
+    if traj.K is not None:
+        K = traj.K
+    elif ctx.K is not None:
+        K = np.repeat(np.asarray(ctx.K, dtype=np.float64)[None], len(traj), axis=0)
+    else:
+        raise InputError(f"{where}: {fmt} stores intrinsics, and the trajectory keeps the source K: give it")
+    skew = np.abs(K[:, 0, 1]) > 1e-9 * K[:, 0, 0]
+    if skew.any():
+        raise InputError(f"{where}: {fmt} has no skew, and frame {int(np.argmax(skew))}'s K has one")
+    return K
