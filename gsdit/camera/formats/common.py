@@ -29,6 +29,7 @@ __all__ = [
     "rotation_to_quat_xyzw",
     "clip_size",
     "json_suffix",
+    "top_level_keys",
     "export_K",
 ]
 
@@ -39,6 +40,16 @@ y down, z forward), or back: it is its own inverse."""
 
 def json_suffix(path: Path) -> bool:
     return path.suffix.lower() == ".json"
+
+
+def top_level_keys(path: Path) -> set[str]:
+    """The top-level keys of a JSON object file, for detectors whose keys lie beyond the first bytes
+    (empty when the file is not a readable JSON object)."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return set()
+    return set(data) if isinstance(data, dict) else set()
 
 
 def load_json(path: Path) -> object:

@@ -51,6 +51,7 @@ from gsdit.camera.formats.common import (
     load_json,
     matrix,
     number,
+    top_level_keys,
 )
 from gsdit.camera.trajectory import MODES, Trajectory, validate_trajectory
 from gsdit.errors import InputError
@@ -205,12 +206,7 @@ def _detect_camera_path(path: Path, head: str) -> bool:
     if '"camera_path"' in head and _CAMERA_PATH_KEYS.search(head):
         return True
     if '"keyframes"' in head and ('"default_transition_sec"' in head or '"default_fov"' in head):
-        # the viewer writes its keyframes first: look at the whole file
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError, RecursionError):
-            return False
-        return isinstance(data, dict) and "camera_path" in data and "render_height" in data
+        return {"camera_path", "render_height"} <= top_level_keys(path)  # keyframes first: read it all
     return False
 
 

@@ -20,7 +20,15 @@ from pathlib import Path
 import numpy as np
 
 from gsdit.camera.formats.base import CameraFormat, ImportContext
-from gsdit.camera.formats.common import check_rigid, clip_size, json_suffix, load_json, matrix, number
+from gsdit.camera.formats.common import (
+    check_rigid,
+    clip_size,
+    json_suffix,
+    load_json,
+    matrix,
+    number,
+    top_level_keys,
+)
 from gsdit.camera.intrinsics import validate_K
 from gsdit.camera.trajectory import Trajectory, validate_trajectory
 from gsdit.errors import InputError
@@ -29,7 +37,10 @@ __all__ = ["FORMATS"]
 
 
 def _detect(path: Path, head: str) -> bool:
-    return json_suffix(path) and '"intrinsic"' in head and '"extrinsic"' in head
+    if not json_suffix(path) or '"intrinsic"' not in head:
+        return False
+    # a per-frame intrinsic list can push "extrinsic" beyond the first bytes: then look at the whole file
+    return '"extrinsic"' in head or {"intrinsic", "extrinsic", "height", "width"} <= top_level_keys(path)
 
 
 def _read(path: Path, ctx: ImportContext) -> list[Trajectory]:
