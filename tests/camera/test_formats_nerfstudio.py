@@ -12,8 +12,15 @@ import numpy as np
 import pytest
 
 from gsdit.camera import look_at, rotation_about_axis
-from gsdit.camera.formats import ExportContext, ImportContext, detect_format, read_cameras, write_cameras
-from gsdit.camera.trajectory import Trajectory
+from gsdit.camera.formats import (
+    ExportContext,
+    ImportContext,
+    detect_format,
+    formats,
+    read_cameras,
+    write_cameras,
+)
+from gsdit.camera.trajectory import Trajectory, save_trajectory
 from gsdit.errors import InputError
 
 W, H, T = 640, 360, 24
@@ -265,3 +272,37 @@ def test_malformed_one_line(tmp_path, case):
     with pytest.raises(InputError, match=match) as e:
         read_cameras(f, fmt)
     assert str(f) in str(e.value) and "\n" not in str(e.value)
+
+
+# ------------------------------------------------------------------------------------------- detection
+def test_detectors_do_not_collide(tmp_path):
+    """Each file is claimed by its own format only; gsdit's and other tools' JSON by none of these."""
+
+    mine = ("nerfstudio", "camera-path", "gen3c", "uni3c", "realestate10k")
+    c2w, K = known_path(square=True)
+    traj = Trajectory(c2w, K, None, "global", "arc")
+    files = {}
+    for fmt, name in [("nerfstudio", "transforms.json"), ("camera-path", "camera_path.json")]:
+        files[fmt] = write_cameras(traj, tmp_path / name, fmt, ExportContext(W, H))
+    files["realestate10k"] = write_cameras(traj, tmp_path / "re10k.txt", "realestate10k", ExportContext(W, H))
+    files["viewer"] = tmp_path / "viewer.json"
+    files["viewer"].write_text(json.dumps(viewer_camera_path(c2w, K), indent=2))
+    save_trajectory(traj, files.setdefault("gsdit", tmp_path / "trajectory.json"))
+    others = {
+        "recammaster.json": {
+            f"frame{i}": {"cam01": "[1 0 0 0] [0 1 0 0] [0 0 1 0] [0 0 0 1] "} for i in range(3)
+        },
+        "neoverse_keys.json": {"mode": "relative", "num_frames": 81, "keyframes": [{"0": [{"static": {}}]}]},
+        "neoverse_matrices.json": {
+            "mode": "global",
+            "trajectory": {"frame_indices": [0], "frame_matrices": [np.eye(4).tolist()]},
+        },
+    }
+    for name, data in others.items():
+        (tmp_path / name).write_text(json.dumps(data))
+        files[name] = tmp_path / name
+    for key, f in files.items():
+        head = f.read_text()[:4096]
+        claimed = {n for n in mine if formats()[n].detect(f, head)}
+        expected = {"viewer": {"camera-path"}}.get(key, {key} if key in mine else set())
+        assert claimed == expected, (key, claimed)
