@@ -121,11 +121,14 @@ def test_reads_ns_process_data_layout_and_undoes_applied_transform(tmp_path):
     A = np.vstack([APPLIED, [0, 0, 0, 1]])
     data = {"w": W, "h": H, "fl_x": K[0, 0, 0], "fl_y": K[0, 1, 1], "cx": K[0, 0, 2], "cy": K[0, 1, 2]}
     data["camera_model"] = "OPENCV"
+    saved = A @ c2w @ GL
+    saved[:, :3, 3] *= 2.5  # applied_scale: nerfstudio's transform_poses_to_original_space divides it out
     data["frames"] = [
-        {"file_path": f"images/frame_{t + 1:05d}.png", "transform_matrix": (A @ c2w[t] @ GL).tolist()}
+        {"file_path": f"images/frame_{t + 1:05d}.png", "transform_matrix": saved[t].tolist()}
         for t in range(T)
     ]
     data["applied_transform"] = APPLIED.tolist()
+    data["applied_scale"] = 2.5
     f = tmp_path / "transforms.json"
     f.write_text(json.dumps(data, indent=4))
     (traj,) = read_cameras(f)

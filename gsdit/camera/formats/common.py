@@ -15,8 +15,9 @@ import numpy as np
 
 from gsdit.camera.formats.base import ExportContext, ImportContext, read_text
 from gsdit.camera.se3 import rigidity_error
-from gsdit.camera.trajectory import RIGID_TOL, Trajectory
+from gsdit.camera.trajectory import MODES, RIGID_TOL, Trajectory
 from gsdit.errors import InputError
+from gsdit.io.atomic import atomic_path
 
 __all__ = [
     "GL_TO_CV",
@@ -31,6 +32,11 @@ __all__ = [
     "json_suffix",
     "top_level_keys",
     "export_K",
+    "json_object",
+    "whole_pixels",
+    "gsdit_meta",
+    "gsdit_meta_out",
+    "write_json",
 ]
 
 GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -188,3 +194,51 @@ def export_K(traj: Trajectory, ctx: ExportContext, where: str, fmt: str) -> np.n
     if skew.any():
         raise InputError(f"{where}: {fmt} has no skew, and frame {int(np.argmax(skew))}'s K has one")
     return K
+
+
+def json_object(data: object, path: Path, what: str) -> dict:
+    """``data`` if it is a JSON object, else one line saying what ``path`` should hold."""
+    if not isinstance(data, dict):
+        raise InputError(f"{path} must hold a JSON object ({what})")
+    return data
+
+
+def whole_pixels(v: object, where: str) -> int:
+    """A positive whole number (an image size; 640.0 is accepted as 640)."""
+    x = number(v, where, positive=True)
+    if x != int(x):
+        raise InputError(f"{where} must be a whole number of pixels, got {x:g}")
+    return int(x)
+
+
+def gsdit_meta(data: dict, path: Path, T: int) -> tuple[str, str | None, np.ndarray | None]:
+    """mode, name and time from the ``"gsdit"`` key gsdit's JSON writers add to another tool's file
+    (``"global"``, None, None without it)."""
+    meta = data.get("gsdit", {})
+    if not isinstance(meta, dict):
+        raise InputError(f"{path}: 'gsdit' must be an object with mode, name, time")
+    mode = meta.get("mode", "global")
+    if mode not in MODES:
+        raise InputError(f"{path}: gsdit.mode must be 'relative' or 'global', got {mode!r}")
+    name = meta.get("name")
+    if name is not None and not isinstance(name, str):
+        raise InputError(f"{path}: gsdit.name must be a string, got {name!r}")
+    time = None
+    if "time" in meta:
+        time = matrix(meta["time"], (T,), f"{path}: gsdit.time (one per frame, {T})")
+    return mode, name, time
+
+
+def gsdit_meta_out(traj: Trajectory) -> dict:
+    """The ``"gsdit"`` key of a written file: what the tool's own fields cannot hold."""
+    meta: dict = {"name": traj.name, "mode": traj.mode}
+    if traj.time is not None:
+        meta["time"] = traj.time.tolist()
+    return meta
+
+
+def write_json(data: dict, path: Path) -> None:
+    """``data`` as indented JSON (no NaN), atomically."""
+    text = json.dumps(data, indent=2, allow_nan=False)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text + "\n")
