@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from gsdit.camera import look_at, rotation_about_axis
 from gsdit.camera.formats import ImportContext, detect_format, read_cameras
+from gsdit.camera.formats.common import quat_xyzw_to_rotation, rotation_to_quat_xyzw
 from gsdit.camera.formats.gen3c import DEFAULT_SIZE
 from gsdit.errors import InputError
 
@@ -117,7 +118,7 @@ def test_default_size_and_invalid_timestamps(tmp_path, caplog):
     (traj,) = read_cameras(write(tmp_path, data))
     np.testing.assert_allclose(traj.c2w, c2w, atol=1e-9)
     np.testing.assert_allclose(traj.K[:, 1, 1], K[:, 1, 1] * DEFAULT_SIZE[1] / H, rtol=1e-9)
-    assert "spacing" in caplog.text or "even spacing" in caplog.text
+    assert "even spacing" in caplog.text
 
 
 def _edit(edit):
@@ -155,3 +156,15 @@ def test_malformed_one_line(tmp_path, case):
     with pytest.raises(InputError, match=match) as e:
         read_cameras(f, "gen3c")
     assert str(f) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_quaternion_helpers_match_scipy():
+    rng = np.random.default_rng(3)
+    for q in rng.normal(size=(50, 4)):
+        R = quat_xyzw_to_rotation(q * 3.0, "q")  # normalised first, as glm's to_mat3(normalize(q))
+        np.testing.assert_allclose(R, Rotation.from_quat(q).as_matrix(), atol=1e-12)
+        back = rotation_to_quat_xyzw(R)
+        np.testing.assert_allclose(np.abs(back @ (q / np.linalg.norm(q))), 1.0, atol=1e-12)
+        assert back[3] >= 0
+    for R in [np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]:  # 180° turns
+        np.testing.assert_allclose(quat_xyzw_to_rotation(rotation_to_quat_xyzw(R), "q"), R, atol=1e-12)

@@ -101,13 +101,14 @@ def test_other_aspect_follows_cameractrl(tmp_path, size):
 @pytest.mark.parametrize("mode", ["global", "relative"])
 def test_round_trip(tmp_path, mode):
     c2w, K = known_path()
-    traj = Trajectory(c2w, K, None, mode, "arc")
+    traj = Trajectory(c2w, K, None, mode, "arc left 30° & back")
     f = write_cameras(traj, tmp_path / "arc.txt", "realestate10k", ExportContext(W, H))
+    assert " " not in f.read_text().splitlines()[0]  # line 1 stays one URL token
     for ctx in (ImportContext(width=W, height=H), ImportContext()):  # the size is in line 1
         (back,) = read_cameras(f, ctx=ctx)
         np.testing.assert_allclose(back.c2w, c2w, atol=1e-12)
         np.testing.assert_allclose(back.K, K, atol=1e-9)
-        assert back.time is None and back.mode == mode and back.name == "arc"
+        assert back.time is None and back.mode == mode and back.name == "arc left 30° & back"
 
 
 def test_round_trip_retimed_to_a_microsecond(tmp_path):
