@@ -13,6 +13,7 @@ import sys
 
 import typer
 from rich.logging import RichHandler
+from rich.markup import escape
 
 from gsdit.cli.dit import dit_app
 from gsdit.cli.eval import eval_app
@@ -70,7 +71,10 @@ def main(argv: list[str] | None = None) -> None:
         with exit_on_signal():
             app(args=argv, prog_name="gsdit")
     except InputError as e:
-        err_console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
+        # The message is text, not markup: "[0 1]" or ":ten:" must print as written.
+        err_console.print(
+            f"[bold red]error:[/] {escape(str(e))}", highlight=False, soft_wrap=True, emoji=False
+        )
         sys.exit(2)
     except KeyboardInterrupt:
         err_console.print("interrupted")

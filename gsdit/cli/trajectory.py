@@ -8,9 +8,10 @@ import typer
 
 from gsdit.camera import K_from_fov, preview_trajectory
 from gsdit.camera.formats import formats
+from gsdit.camera.preview import describe_trajectory
 from gsdit.errors import InputError
 from gsdit.io.outputs import check_output_file
-from gsdit.pipeline.cameras import convert_cameras, summarize
+from gsdit.pipeline.cameras import convert_cameras
 from gsdit.pipeline.options import CameraOptions
 from gsdit.pipeline.sizes import check_frames, parse_size
 from gsdit.pipeline.trajectories import Shot, read_trajectory_file, trajectories_for
@@ -25,6 +26,10 @@ trajectory_app = typer.Typer(
 
 _FROM = typer.Option(None, "--from", help="Input format when it cannot be detected: " + "|".join(formats()))
 _CAMERA = typer.Option(None, "--camera", help="One camera of a multi-camera file (ReCamMaster cam01..cam10).")
+
+
+def _print(text: str) -> None:
+    console.print(text, highlight=False, markup=False, emoji=False)
 
 
 def _shot(frames: int, size: str, fov: float, subject: float) -> Shot:
@@ -52,7 +57,9 @@ def trajectory_preview(
     trajs = trajectories_for(CameraOptions(trajectory=spec, from_format=from_format, camera=camera), shot)
     preview_trajectory(trajs, out, K=shot.K, width=shot.width, height=shot.height)
     for traj in trajs:
-        console.print(summarize(traj), highlight=False)
+        console.print(
+            describe_trajectory(traj, shot.K, shot.width, shot.height), highlight=False, markup=False
+        )
     console.print(f"wrote {out}")
 
 
@@ -110,6 +117,13 @@ def trajectory_validate(
     for i, traj in enumerate(fitted):
         if stored is not None:
             console.print(f"{path}: {len(stored[i])} frames as stored", highlight=False)
-        console.print(summarize(traj), highlight=False)
+        console.print(
+            describe_trajectory(traj, shot.K, shot.width, shot.height), highlight=False, markup=False
+        )
     preview_trajectory(fitted, out, K=shot.K, width=shot.width, height=shot.height)
+    console.print(
+        "conventions: OpenCV axes (x right, y down, z forward), 4x4 camera-to-world poses in metres, K in "
+        "continuous pixels (docs/cameras.md)",
+        highlight=False,
+    )
     console.print(f"valid; preview written to {out}")

@@ -4,17 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from gsdit.camera import Trajectory, validate_trajectory
 from gsdit.camera.formats import ExportContext, formats, get_format, write_cameras
-from gsdit.camera.se3 import rotation_angle
 from gsdit.errors import InputError
 from gsdit.io.outputs import check_output_file
 from gsdit.pipeline.options import CameraOptions
 from gsdit.pipeline.trajectories import Shot, read_trajectory_file
 
-__all__ = ["output_format", "convert_cameras", "summarize"]
+__all__ = ["output_format", "convert_cameras"]
 
 # Output names that say their format (else the suffix does: .json -> gsdit, .txt -> realestate10k).
 _NAMED = {"transforms.json": "nerfstudio", "camera_path.json": "camera-path"}
@@ -68,30 +65,3 @@ def convert_cameras(
         dest = out if len(trajs) == 1 else out.with_name(f"{out.stem}-{traj.name}{out.suffix}")
         paths.append(write_cameras(traj, dest, fmt, _export_context(traj, fmt, shot, fps)))
     return paths
-
-
-def summarize(traj: Trajectory) -> str:
-    """A few lines a person reads: frames, mode, conventions, motion, intrinsics and re-timing."""
-    T = len(traj)
-    t = traj.c2w[:, :3, 3]
-    travel = float(np.linalg.norm(np.diff(t, axis=0), axis=1).sum()) if T > 1 else 0.0
-    angle = float(np.degrees(rotation_angle(traj.c2w[:, :3, :3]).max()))
-    lines = [
-        f"camera '{traj.name}': {T} frames, {traj.mode} mode (OpenCV axes: x right, y down, z forward; "
-        "camera-to-" + ("source-camera" if traj.mode == "relative" else "world") + " 4x4)",
-        f"  motion: path length {travel:.3g}, farthest {float(np.linalg.norm(t, axis=1).max()):.3g} from the "
-        f"origin, up to {angle:.1f} deg of rotation",
-    ]
-    if traj.K is None:
-        lines.append("  intrinsics: the source clip's")
-    else:
-        fx = traj.K[:, 0, 0]
-        lines.append(
-            f"  intrinsics: fx {fx.min():.1f}..{fx.max():.1f} px, fy {traj.K[:, 1, 1].min():.1f}.."
-            f"{traj.K[:, 1, 1].max():.1f} px, principal point ({traj.K[0, 0, 2]:.1f}, {traj.K[0, 1, 2]:.1f})"
-        )
-    if traj.time is None:
-        lines.append("  time: frame t shows source frame t")
-    else:
-        lines.append(f"  time: source times {traj.time.min():.2f}..{traj.time.max():.2f} (re-timed)")
-    return "\n".join(lines)
