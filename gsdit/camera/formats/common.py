@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gsdit.camera.formats.base import ExportContext, ImportContext, read_text
+from gsdit.camera.formats.base import HEAD_BYTES, ExportContext, ImportContext, read_text
 from gsdit.camera.se3 import rigidity_error
 from gsdit.camera.trajectory import MODES, RIGID_TOL, Trajectory
 from gsdit.errors import InputError
@@ -37,6 +37,12 @@ __all__ = [
     "gsdit_meta",
     "gsdit_meta_out",
     "write_json",
+    "MAX_JSON_BYTES",
+    "finite",
+    "rot4",
+    "trans4",
+    "fit_length",
+    "fits_head",
 ]
 
 GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -58,8 +64,19 @@ def top_level_keys(path: Path) -> set[str]:
     return set(data) if isinstance(data, dict) else set()
 
 
+MAX_JSON_BYTES = 64 * 1024 * 1024
+"""Larger JSON files are refused before parsing (no camera path of 100k frames is that big)."""
+
+
 def load_json(path: Path) -> object:
-    """The parsed JSON of ``path``; one line naming the file and the line of a syntax error."""
+    """The parsed JSON of ``path``; one line naming the file and the line of a syntax error (or its size)."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise InputError(f"trajectory file not found: {path}") from None
+    if size > MAX_JSON_BYTES:
+        raise InputError(f"{path}: {size} bytes is too large for a camera-path JSON")
     text = read_text(path)
     try:
         return json.loads(text)
@@ -242,3 +259,47 @@ def write_json(data: dict, path: Path) -> None:
     text = json.dumps(data, indent=2, allow_nan=False)
     with atomic_path(path) as tmp:
         tmp.write_text(text + "\n")
+
+
+def finite(value: object, where: str, positive: bool = False) -> float:
+    """:func:`number`, worded "must be a finite (positive) number" whatever is wrong."""
+    try:
+        return number(value, where, positive)
+    except InputError:
+        kind = "a finite positive number" if positive else "a finite number"
+        raise InputError(f"{where} must be {kind}, got {value!r}") from None
+
+
+def rot4(axis: str, deg: float) -> np.ndarray:  # [4, 4]
+    """Rotation by ``deg`` degrees about the x, y or z axis (right-hand rule), as a 4×4 transform.
+
+    Rx = [[1,0,0],[0,c,−s],[0,s,c]], Ry = [[c,0,s],[0,1,0],[−s,0,c]], Rz = [[c,−s,0],[s,c,0],[0,0,1]].
+    """
+    a = math.radians(deg)
+    c, s = math.cos(a), math.sin(a)
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+    T = np.eye(4)
+    T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
+    return T
+
+
+def trans4(x: float, y: float, z: float) -> np.ndarray:  # [4, 4]
+    """Translation by (x, y, z) as a 4×4 transform."""
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def fit_length(traj: Trajectory, num_frames: int | None) -> Trajectory:
+    """``traj`` resampled (geodesically, :meth:`Trajectory.resample`) to ``num_frames`` when that is given."""
+    if num_frames is None or num_frames == len(traj):
+        return traj
+    return traj.resample(num_frames)
+
+
+def fits_head(path: Path) -> bool:
+    """True when the whole file is within the bytes a detector sees (small text formats)."""
+    try:
+        return Path(path).stat().st_size <= HEAD_BYTES
+    except OSError:
+        return False

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from gsdit.camera.formats.base import CameraFormat, ImportContext, read_text
-from gsdit.camera.formats.shared_b import fits_head, rot4
+from gsdit.camera.formats.common import fits_head, rot4
 from gsdit.camera.se3 import invert_se3, rigidity_error
 from gsdit.camera.trajectory import Trajectory
 from gsdit.errors import InputError

@@ -37,7 +37,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from gsdit.camera.formats.base import CameraFormat, ImportContext
-from gsdit.camera.formats.shared_b import MAX_JSON_BYTES, finite, fit_length, load_json, rot4, trans4
+from gsdit.camera.formats.common import MAX_JSON_BYTES, finite, fit_length, load_json, rot4, trans4
 from gsdit.camera.se3 import rigidity_error
 from gsdit.camera.trajectory import MODES, RIGID_TOL, Trajectory
 from gsdit.errors import InputError

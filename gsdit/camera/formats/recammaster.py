@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from gsdit.camera.formats.base import CameraFormat, ImportContext
-from gsdit.camera.formats.shared_b import fit_length, load_json
+from gsdit.camera.formats.common import fit_length, load_json
 from gsdit.camera.trajectory import RIGID_TOL, Trajectory
 from gsdit.errors import InputError
 

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.interpolate import UnivariateSpline
 
 from gsdit.camera.formats.base import CameraFormat, ImportContext, read_text
-from gsdit.camera.formats.shared_b import fits_head, rot4, trans4
+from gsdit.camera.formats.common import fits_head, rot4, trans4
 from gsdit.camera.se3 import invert_se3
 from gsdit.camera.trajectory import Trajectory
 from gsdit.errors import InputError
