@@ -6,7 +6,7 @@
 - ``pixels.png``: continuous pixel coordinates (pixel centres at +0.5, a centred principal point at W/2, H/2);
 - ``presets.png``: the preset cameras (arcball in 8 directions, orbit, dolly zoom, zoom) as
   ``gsdit trajectory preview`` draws them;
-- ``formats.png``: one known camera path written in every format gsdit reads and read back.
+- ``crafter.png``: one ``traj.txt`` read as TrajectoryCrafter's and as ViewCrafter's: not the same path.
 """
 
 from __future__ import annotations
@@ -55,7 +55,11 @@ def axes_figure(path: Path) -> None:
         ax.set_box_aspect((1, 1.1, 1))
         ax.view_init(elev=18, azim=-62)
         ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
-    fig.suptitle("Camera axes (thick edge: top of the image; the camera looks into the picture)", fontsize=11)
+    fig.suptitle(
+        "Camera axes (thick edge: top of the image; the camera looks into the picture). Unreal: left-handed, "
+        "centimetres.",
+        fontsize=11,
+    )
     save_figure(fig, path)
 
 
@@ -99,17 +103,32 @@ def presets_figure(path: Path) -> None:
     preview_trajectory(trajs, path, K=K, width=W, height=H, subject_depth=2.0, title="presets (49 frames)")
 
 
+def crafter_figure(path: Path) -> None:
+    """The same three lines of numbers as TrajectoryCrafter and ViewCrafter read them (subject at 2 m)."""
+    import tempfile
+
+    from gsdit.camera.formats import ImportContext, get_format
+
+    W, H, T = 512, 320, 25
+    K = K_from_fov(W, H, 60.0)
+    ctx = ImportContext(num_frames=T, width=W, height=H, K=K, subject_depth=2.0)
+    with tempfile.TemporaryDirectory() as d:
+        txt = Path(d) / "traj.txt"
+        txt.write_text("0 -10 -20\n0 15 30\n0 0.1 0.2\n")
+        trajs = []
+        for name in ("trajectorycrafter", "viewcrafter"):
+            (traj,) = get_format(name).read(txt, ctx)
+            trajs.append(type(traj)(traj.c2w, traj.K, traj.time, traj.mode, f"as {name}"))
+    title = 'traj.txt "0 -10 -20 / 0 15 30 / 0 0.1 0.2" read by each tool\'s rules'
+    preview_trajectory(trajs, path, K=K, width=W, height=H, title=title)
+
+
 def main(argv: list[str] | None = None) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     axes_figure(OUT / "axes.png")
     pixels_figure(OUT / "pixels.png")
     presets_figure(OUT / "presets.png")
-    try:
-        from formats_figure import formats_figure  # beside this file: needs every format's reader
-    except ImportError:
-        formats_figure = None
-    if formats_figure is not None:
-        formats_figure(OUT / "formats.png")
+    crafter_figure(OUT / "crafter.png")
     print(f"wrote {', '.join(sorted(p.name for p in OUT.glob('*.png')))} to {OUT.relative_to(Path.cwd())}")
 
 
