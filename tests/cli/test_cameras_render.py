@@ -133,3 +133,24 @@ def test_retimed_cameras_render_their_source_times(clip, tmp_path, capsys):
     np.testing.assert_allclose(rev, np.arange(T)[::-1])
     video, _ = read_video(folders[list(folders)[0]] / "guidance.mp4")
     assert len(video) == 2 * (T - 1) + 1
+
+
+def test_export_cameras_beside_each_video(clip, tmp_path, capsys):
+    d, _ = clip
+    cams = ["-t", "arcball:left", "-t", "zoom:1.5", "--export-cameras", "nerfstudio"]
+    cams += ["--export-cameras", "camera-path", "--export-cameras", "realestate10k"]
+    code, _, err = run(_render(d, tmp_path / "o", *cams), capsys)
+    assert code == 0, err
+    from gsdit.camera.formats import ImportContext, read_cameras
+
+    ctx = ImportContext(num_frames=T, width=W, height=H)
+    for cam in _cameras(tmp_path / "o"):
+        folder = tmp_path / "o" / cam["folder"]
+        want = load_trajectory(folder / "trajectory.json")
+        files = json.loads((tmp_path / "o" / "summary.json").read_text())["files"]
+        for name in ("transforms.json", "camera_path.json", "realestate10k.txt"):
+            assert f"{cam['folder']}/{name}" in files  # listed in the manifest as gsdit's
+            (got,) = read_cameras(folder / name, ctx=ctx)
+            np.testing.assert_allclose(got.c2w, want.c2w, atol=1e-6)
+            if want.K is not None:
+                np.testing.assert_allclose(got.K, want.K, atol=1e-4)
