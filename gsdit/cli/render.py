@@ -40,16 +40,19 @@ def print_cameras(result: ReshootResult) -> None:
     console.print(table)
 
 
+def _report(command: str, result: ReshootResult, t0: float) -> None:
+    print_cameras(result)
+    seconds = time.perf_counter() - t0
+    console.print(f"{command}: {len(result.cameras)} cameras written to {result.out_dir}/ in {seconds:.1f} s")
+
+
 @grouped
 def demo_cmd(opts: DemoOptions) -> None:
     """Re-shoot a synthetic dynamic scene with the 8 arcball cameras of the paper plus a dolly zoom."""
     t0 = time.perf_counter()
     with make_progress() as progress:
         result = run_demo(opts, progress=progress)
-    print_cameras(result)
-    console.print(
-        f"demo: {len(result.cameras)} cameras written to {opts.out}/ in {time.perf_counter() - t0:.1f} s"
-    )
+    _report("demo", result, t0)
 
 
 @grouped
@@ -65,11 +68,7 @@ def render_cmd(
     t0 = time.perf_counter()
     with make_progress() as progress:
         job = render(clip, depth, field, edit, cameras, output, progress=progress)
-    print_cameras(job.result)
-    console.print(
-        f"render: {len(job.result.cameras)} cameras written to {job.result.out_dir}/ "
-        f"in {time.perf_counter() - t0:.1f} s"
-    )
+    _report("render", job.result, t0)
 
 
 @grouped
@@ -88,11 +87,7 @@ def generate_cmd(
     t0 = time.perf_counter()
     with make_progress() as progress:
         job = generate(clip, depth, field, edit, cameras, output, gen, progress=progress)
-    print_cameras(job.result)
-    console.print(
-        f"generate: {len(job.result.cameras)} cameras written to {job.result.out_dir}/ "
-        f"in {time.perf_counter() - t0:.1f} s"
-    )
+    _report("generate", job.result, t0)
 
 
 def depth_cmd(
