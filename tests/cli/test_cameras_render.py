@@ -11,7 +11,11 @@ from camera.test_formats_recammaster import known_path, write_file
 from cli_run import run
 
 from gsdit.camera import load_trajectory
+from gsdit.field import render_field
 from gsdit.io.video import read_video, write_video
+from gsdit.pipeline.field import build_field
+from gsdit.pipeline.options import ClipOptions, DepthOptions, FieldOptions
+from gsdit.pipeline.source import load_source, with_depth
 from gsdit.pipeline.trajectories import subject_depth
 from gsdit.synth import make_scene, render_scene
 
@@ -41,17 +45,23 @@ def _cameras(out):
     return json.loads((out / "summary.json").read_text())["cameras"]
 
 
-def _same_render(a, b):
-    """The same cameras exactly, and the same guidance up to video coding (x264 in one process does not
-    always code equal frames to equal bytes: seen after a multi-camera render; the frames it is given
-    are equal)."""
+def _same_render(clip_dir, a, b):
+    """The same cameras exactly, hence the same guidance: both cameras rendered from the clip's field are
+    equal frame for frame. (The videos are compared only roughly: x264 in one long process does not always
+    code equal frames to equal bytes — seen after a multi-camera render — so bitwise video equality is no
+    test of the cameras.)"""
     ta, tb = load_trajectory(a / "trajectory.json"), load_trajectory(b / "trajectory.json")
     np.testing.assert_allclose(ta.c2w, tb.c2w, atol=1e-9)
     assert (ta.K is None) == (tb.K is None) and (ta.time is None) == (tb.time is None)
+    clip = with_depth(
+        load_source(ClipOptions(video=clip_dir / "clip.mp4")), DepthOptions(depth=str(clip_dir / "depth.npy"))
+    )
+    field = build_field(clip, FieldOptions())
+    np.testing.assert_array_equal(render_field(field, ta).rgb, render_field(field, tb).rgb)
     va, _ = read_video(a / "guidance.mp4")
     vb, _ = read_video(b / "guidance.mp4")
     mse = np.mean((va.astype(np.float64) - vb) ** 2)
-    assert 10 * np.log10(255**2 / max(mse, 1e-12)) > 40
+    assert 10 * np.log10(255**2 / max(mse, 1e-12)) > 30
 
 
 def test_recammaster_camera_renders_as_its_conversion(clip, tmp_path, capsys):
@@ -67,7 +77,7 @@ def test_recammaster_camera_renders_as_its_conversion(clip, tmp_path, capsys):
     assert code == 0, err
     code, _, err = run(_render(d, tmp_path / "b", "-t", tmp_path / "cam03.json"), capsys)
     assert code == 0, err
-    _same_render(_camera(tmp_path / "a"), _camera(tmp_path / "b"))
+    _same_render(d, _camera(tmp_path / "a"), _camera(tmp_path / "b"))
     traj = load_trajectory(_camera(tmp_path / "a") / "trajectory.json")
     np.testing.assert_allclose(traj.c2w[0], np.eye(4), atol=1e-9)  # anchored: starts at the source camera
     assert np.linalg.norm(traj.c2w[-1, :3, 3]) > 0.1  # and moves
@@ -102,7 +112,7 @@ def test_trajectorycrafter_txt_renders_as_its_conversion(clip, tmp_path, capsys)
     assert code == 0, err
     code, _, err = run(_render(d, tmp_path / "b", "-t", tmp_path / "tc.json"), capsys)
     assert code == 0, err
-    _same_render(_camera(tmp_path / "a"), _camera(tmp_path / "b"))
+    _same_render(d, _camera(tmp_path / "a"), _camera(tmp_path / "b"))
 
 
 def test_traj_txt_without_from_asks_for_it(clip, tmp_path, capsys):
