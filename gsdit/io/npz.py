@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import zipfile
+import zlib
 
 import numpy as np
 
@@ -22,7 +24,7 @@ def read_npz(path: str | os.PathLike, required: set[str], what: str) -> dict[str
             return {k: z[k] for k in z.files}
     except FileNotFoundError:
         raise InputError(f"{what} file not found: {path}") from None
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, zipfile.BadZipFile, zlib.error, EOFError) as e:
         if isinstance(e, InputError):
             raise
-        raise InputError(f"{path}: cannot read {what} ({e})") from None
+        raise InputError(f"{path}: cannot read {what} ({type(e).__name__}: {e})") from None

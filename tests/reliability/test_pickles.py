@@ -93,3 +93,16 @@ def test_pickle_raw_pickle_as_depth_never_runs(user_clip, tmp_path, capsys):
     code, _, err = run(argv, capsys)
     assert_one_line_error(code, err, "d.npy")
     assert not marker.exists()
+
+
+def test_pickle_damaged_npz_in_one_line(tmp_path):
+    """A truncated tracks.npz / field.npz gave a BadZipFile traceback (defect before)."""
+    from gsdit.field import load_field
+    from gsdit.io.tracks import load_tracks
+
+    np.savez(tmp_path / "t.npz", xy=np.zeros((2, 4, 4, 2), np.float32), depth=np.ones((2, 4, 4), np.float32))
+    data = (tmp_path / "t.npz").read_bytes()
+    (tmp_path / "t.npz").write_bytes(data[: len(data) // 2])
+    for load in (load_tracks, load_field):
+        with pytest.raises(InputError, match="t.npz"):
+            load(tmp_path / "t.npz")
