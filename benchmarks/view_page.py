@@ -1,0 +1,169 @@
+"""Latency of ``gsdit view``'s look-through image in a real page, and the page's responsiveness while a
+"Render path" job runs.
+
+    .venv/bin/python benchmarks/view_page.py              # ~1-2 min on 2 cores
+    .venv/bin/python benchmarks/view_page.py --n 40
+
+A synthetic clip at 320x512 (12 frames) is rendered with ``gsdit render -t arcball:left``; ``gsdit view``
+serves it on 127.0.0.1 and headless Chromium (Debian's package, software WebGL) opens the page. With the
+camera "arcball-left-30" selected, the "Time" slider is changed through its number box N times; the
+latency of one frame is measured inside the page: from the input event of the slider's box
+(``performance.now()``) to the moment the "Look through" <img> gets a new src (a MutationObserver), i.e.
+the round trip page -> server -> gsdit's rasterizer -> image coding -> page. Then two keyframes are added,
+"Render path" is clicked, and while the Status says "rendering" the same time changes are repeated: the
+page is responsive when they still update the image (count and median latency during the job).
+
+Writes ``benchmarks/results/view_page.json`` (with the command). Wall-clock, noisy where other work shares
+the cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests" / "view_e2e"))
+sys.path.insert(0, str(REPO))
+
+import page as P  # noqa: E402
+from browser import find_browser, start_browser  # noqa: E402
+from served import CAMERA, Server, free_port, render_clip  # noqa: E402
+
+from gsdit.io.atomic import atomic_path  # noqa: E402
+
+RESULTS = REPO / "benchmarks" / "results"
+T, H, W = 12, 320, 512
+
+# Page-side clock: the last input event on a "Time" box, and every src the look-through <img> gets.
+_INSTRUMENT = """
+window.__gs = {input: [], img: []};
+document.addEventListener('input', () => window.__gs.input.push(performance.now()), true);
+const note = () => {
+  const img = [...document.querySelectorAll('p')].find(p => p.textContent.trim() === 'Look through')
+    ?.nextElementSibling?.querySelector('img');
+  const src = img ? img.src : null;
+  const l = window.__gs.img;
+  if (src && (!l.length || l[l.length - 1][1] !== src)) l.push([performance.now(), src]);
+};
+new MutationObserver(note).observe(document.body, {subtree: true, childList: true, attributes: true,
+  attributeFilter: ['src']});
+note();
+"""
+
+
+def _one_change(browser, t, timeout=10.0):
+    """Set "Time" to t; the page-side latency (ms) from the input event to a new look-through src."""
+    n_img = browser.execute_script("return window.__gs.img.length")
+    n_in = browser.execute_script("return window.__gs.input.length")
+    P.set_slider(browser, "Time", t)
+    count = "return window.__gs.img.length"
+    P.wait_for(browser, f"the image for Time={t}", lambda b: b.execute_script(count) > n_img, timeout)
+    gs = browser.execute_script("return window.__gs")
+    t_in = gs["input"][n_in:]
+    t_img = gs["img"][n_img][0]
+    return t_img - (t_in[-1] if t_in else t_img)
+
+
+def _series(browser, n, times, until=None):
+    out = []
+    for i in range(n):
+        if until is not None and not until():
+            break
+        try:
+            out.append(_one_change(browser, times[i % len(times)]))
+        except TimeoutError:
+            out.append(None)
+    return out
+
+
+def _summary(ms):
+    ok = [m for m in ms if m is not None]
+    return {
+        "n": len(ms),
+        "updated": len(ok),
+        "median_ms": statistics.median(ok) if ok else None,
+        "p90_ms": sorted(ok)[int(0.9 * (len(ok) - 1))] if ok else None,
+        "times_ms": [None if m is None else round(m, 1) for m in ms],
+    }
+
+
+def run(n):
+    found, reason = find_browser()
+    if found is None:
+        raise SystemExit(f"view_page: {reason}")
+    res = {}
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        out = render_clip(d, num_frames=T, height=H, width=W)
+        res["render_s"] = time.perf_counter() - t0
+        server = Server(out, free_port())
+        browser = start_browser()
+        try:
+            browser.get(server.url)
+            P.wait_for(browser, "the GUI", lambda b: P.scene_ready(b, ["Time", "Camera", "Look through"]))
+            P.wait_for(browser, "a look-through image", lambda b: P.image_src(b))
+            browser.execute_script(_INSTRUMENT)
+            P.choose(browser, "Camera", CAMERA)
+            time.sleep(1.0)
+            img = P.read_image(browser, P.image_src(browser))
+            res["image_shape"] = list(img.shape)
+            # alternate between distinct frames so every change needs a new image
+            times = [1, 7, 3, 10, 5, 0, 8, 2, 11, 4, 9, 6]
+            _series(browser, 3, times)  # warm-up
+            res["idle"] = _summary(_series(browser, n, times))
+
+            # responsiveness during a render job of the designed path
+            P.set_slider(browser, "Time", 0)
+            P.click(browser, "Add keyframe")
+            P.set_slider(browser, "Time", T - 1)
+            P.click(browser, "Add keyframe")
+            P.choose(browser, "Camera", CAMERA)
+            P.click(browser, "Render path")
+            t_job = time.perf_counter()
+            P.wait_for(browser, '"rendering" in Status', lambda b: "render" in P.status(b), 30)
+            running = lambda: "rendering" in P.status(browser)  # noqa: E731
+            during = _series(browser, n, times, until=running)
+            statuses = P.status(browser)
+            P.wait_for(browser, '"rendered" in Status', lambda b: "rendered" in P.status(b), 300)
+            res["job"] = {
+                **_summary(during),
+                "job_s": time.perf_counter() - t_job,
+                "status_at_end_of_series": statuses.strip()[:80],
+                "status_after": P.status(browser).strip()[:80],
+            }
+        finally:
+            browser.quit()
+            server.stop()
+    return res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=30, help="time changes per series (>= 20)")
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    res = {
+        "command": " ".join([".venv/bin/python", "benchmarks/view_page.py", *(argv or sys.argv[1:])]),
+        "clip": {"frames": T, "height": H, "width": W, "camera": CAMERA},
+        "machine": {"cpu": platform.processor() or platform.machine(), "python": platform.python_version()},
+        "browser": " ".join(filter(None, find_browser()[0] or [])),
+        **run(max(args.n, 20)),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(args.out / "view_page.json") as tmp:
+        tmp.write_text(json.dumps(res, indent=2) + "\n")
+    print(json.dumps({k: v for k, v in res.items() if k not in ("idle", "job")}, indent=1))
+    for k in ("idle", "job"):
+        print(k, {a: b for a, b in res[k].items() if a != "times_ms"})
+    print(f"wrote {args.out / 'view_page.json'}")
+
+
+if __name__ == "__main__":
+    main()
