@@ -5,13 +5,15 @@ camera and frame (PSNR >= 40 dB against the decoded guidance video).
 Chromium and chromedriver come from Debian (``make browser``; CI installs them); without them it skips.
 Set GSDIT_VIEWER_SCREENSHOT=docs/img/viewer.png to refresh the README's screenshot."""
 
+import io
 import os
-import shutil
 import time
 
 import numpy as np
 import page as P
+from PIL import Image
 from selenium.webdriver.common.action_chains import ActionChains
+from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
 from selenium.webdriver.common.by import By
 from served import CAMERA, T
 
@@ -45,6 +47,27 @@ def _settled(browser, old_src, quiet=0.6):
     raise TimeoutError("the look-through image did not settle")
 
 
+def _step_back(browser, wheel=8, dx=-120, dy=-60):
+    """Dismiss viser's notices, then zoom the viewer camera out (mouse wheel) and orbit it a little."""
+    for x in browser.find_elements(By.CSS_SELECTOR, ".mantine-Notification-closeButton"):
+        x.click()
+    canvas = max(browser.find_elements(By.TAG_NAME, "canvas"), key=lambda c: c.size["width"])
+    origin = ScrollOrigin.from_element(canvas)
+    for _ in range(wheel):
+        ActionChains(browser).scroll_from_origin(origin, 0, 120).perform()
+        time.sleep(0.05)
+    ActionChains(browser).move_to_element(canvas).click_and_hold().move_by_offset(dx, dy).release().perform()
+    time.sleep(1.5)
+
+
+def _save_small(browser, path, limit=300_000):
+    """The page as a palette PNG (under ``limit`` bytes for the repository)."""
+    _step_back(browser)
+    img = Image.open(io.BytesIO(browser.get_screenshot_as_png())).convert("RGB")
+    img.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+    assert os.path.getsize(path) <= limit, f"{path}: {os.path.getsize(path)} bytes"
+
+
 def test_viewer_in_browser(browser, viewer, rendered, tmp_path):
     t_start = time.monotonic()
     browser.get(viewer.url)
@@ -54,8 +77,6 @@ def test_viewer_in_browser(browser, viewer, rendered, tmp_path):
     browser.save_screenshot(str(tmp_path / "viewer.png"))
     shot = tmp_path / "viewer.png"
     assert shot.stat().st_size > 10_000
-    if os.environ.get("GSDIT_VIEWER_SCREENSHOT"):
-        shutil.copyfile(shot, os.environ["GSDIT_VIEWER_SCREENSHOT"])
 
     # Two keyframes through the GUI: at frame 0, then (camera moved) at the last frame; save as gsdit JSON.
     P.set_slider(browser, "Time", 0)
@@ -87,4 +108,6 @@ def test_viewer_in_browser(browser, viewer, rendered, tmp_path):
     print(f"look-through PSNR {p:.1f} dB at frame {t}; other frames <= {max(others):.1f} dB")
     assert p >= 40.0, f"look-through vs guidance frame {t}: {p:.1f} dB"
     assert p > max(others), "the look-through image is not frame t"
+    if os.environ.get("GSDIT_VIEWER_SCREENSHOT"):  # the README's picture: the path designed, looking through
+        _save_small(browser, os.environ["GSDIT_VIEWER_SCREENSHOT"])
     assert time.monotonic() - t_start < 90
