@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/view_page.py              # ~1-2 min on 2 cores
     .venv/bin/python benchmarks/view_page.py --n 40
 
-A synthetic clip at 320x512 (12 frames) is rendered with ``gsdit render -t arcball:left``; ``gsdit view``
+A synthetic clip at 320x512 (24 frames) is rendered with ``gsdit render -t arcball:left``; ``gsdit view``
 serves it on 127.0.0.1 and headless Chromium (Debian's package, software WebGL) opens the page. With the
 camera "arcball-left-30" selected, the "Time" slider is changed through its number box N times; the
 latency of one frame is measured inside the page: from the input event of the slider's box
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -39,7 +40,8 @@ from served import CAMERA, Server, free_port, render_clip  # noqa: E402
 from gsdit.io.atomic import atomic_path  # noqa: E402
 
 RESULTS = REPO / "benchmarks" / "results"
-T, H, W = 12, 320, 512
+T, H, W = 24, 320, 512
+WINDOW = (1400, 900)
 
 # Page-side clock: the last input event on a "Time" box, and every src the look-through <img> gets.
 _INSTRUMENT = """
@@ -58,13 +60,25 @@ note();
 """
 
 
+# Resolves once the look-through has more srcs than arguments[0] (or after arguments[1] ms): the wait
+# runs inside the page, so no polling from here competes for the cores.
+_AWAIT = """
+const [n, ms, done] = arguments; const t0 = performance.now();
+(function check() {
+  if (window.__gs.img.length > n) return done(true);
+  if (performance.now() - t0 > ms) return done(false);
+  setTimeout(check, 2);
+})();
+"""
+
+
 def _one_change(browser, t, timeout=10.0):
     """Set "Time" to t; the page-side latency (ms) from the input event to a new look-through src."""
     n_img = browser.execute_script("return window.__gs.img.length")
     n_in = browser.execute_script("return window.__gs.input.length")
     P.set_slider(browser, "Time", t)
-    count = "return window.__gs.img.length"
-    P.wait_for(browser, f"the image for Time={t}", lambda b: b.execute_script(count) > n_img, timeout)
+    if not browser.execute_async_script(_AWAIT, n_img, 1000 * timeout):
+        raise TimeoutError(f"no look-through image for Time={t} in {timeout:.0f} s")
     gs = browser.execute_script("return window.__gs")
     t_in = gs["input"][n_in:]
     t_img = gs["img"][n_img][0]
@@ -104,7 +118,7 @@ def run(n):
         out = render_clip(d, num_frames=T, height=H, width=W)
         res["render_s"] = time.perf_counter() - t0
         server = Server(out, free_port())
-        browser = start_browser()
+        browser = start_browser(*WINDOW)
         try:
             browser.get(server.url)
             P.wait_for(browser, "the GUI", lambda b: P.scene_ready(b, ["Time", "Camera", "Look through"]))
@@ -115,7 +129,7 @@ def run(n):
             img = P.read_image(browser, P.image_src(browser))
             res["image_shape"] = list(img.shape)
             # alternate between distinct frames so every change needs a new image
-            times = [1, 7, 3, 10, 5, 0, 8, 2, 11, 4, 9, 6]
+            times = [1, 7, 3, 9, 5, 0, 8, 2, 6, 4]  # distinct frames, one key each
             _series(browser, 3, times)  # warm-up
             res["idle"] = _summary(_series(browser, n, times))
 
@@ -144,6 +158,13 @@ def run(n):
     return res
 
 
+def _browser_version():
+    import subprocess
+
+    found, _ = find_browser()
+    return subprocess.run([found[0], "--version"], capture_output=True, text=True).stdout.strip()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=30, help="time changes per series (>= 20)")
@@ -153,9 +174,12 @@ def main(argv=None):
         "command": " ".join([".venv/bin/python", "benchmarks/view_page.py", *(argv or sys.argv[1:])]),
         "clip": {"frames": T, "height": H, "width": W, "camera": CAMERA},
         "machine": {"cpu": platform.processor() or platform.machine(), "python": platform.python_version()},
-        "browser": " ".join(filter(None, find_browser()[0] or [])),
-        **run(max(args.n, 20)),
+        "browser": _browser_version(),
+        "window": list(WINDOW),
+        "load_avg_before": os.getloadavg(),
     }
+    res.update(run(max(args.n, 20)))
+    res["load_avg_after"] = os.getloadavg()
     args.out.mkdir(parents=True, exist_ok=True)
     with atomic_path(args.out / "view_page.json") as tmp:
         tmp.write_text(json.dumps(res, indent=2) + "\n")
