@@ -22,6 +22,7 @@ from gsdit.cli.synth import synth_app
 from gsdit.cli.track import track_cmd
 from gsdit.cli.train import train_app
 from gsdit.cli.trajectory import trajectory_app
+from gsdit.cli.view import view_cmd
 from gsdit.errors import InputError
 from gsdit.utils.progress import err_console
 from gsdit.utils.signals import exit_on_signal
@@ -42,6 +43,7 @@ app.command("render")(render_cmd)
 app.command("generate")(generate_cmd)
 app.command("track")(track_cmd)
 app.command("depth")(depth_cmd)
+app.command("view")(view_cmd)
 app.add_typer(trajectory_app, name="trajectory")
 app.add_typer(train_app, name="train")
 app.add_typer(dit_app, name="dit")

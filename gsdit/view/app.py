@@ -25,7 +25,6 @@ camera(s), every output camera as a coloured path of frustums, and the designed 
 from __future__ import annotations
 
 import concurrent.futures
-import socket
 import threading
 from pathlib import Path
 
@@ -37,6 +36,7 @@ from gsdit.camera import Trajectory
 from gsdit.errors import InputError
 from gsdit.field import render_field
 from gsdit.view.design import INTERPOLATIONS, PathDesign
+from gsdit.view.ports import free_port
 from gsdit.view.scene import (
     MAX_POINTS,
     camera_color,
@@ -49,36 +49,10 @@ from gsdit.view.scene import (
 from gsdit.view.sources import ViewSource
 from gsdit.view.writes import SAVE_FORMATS, OutputFolder
 
-__all__ = ["ViewerApp", "free_port", "VIEWER", "DESIGNED", "PORT_TRIES"]
+__all__ = ["ViewerApp", "VIEWER", "DESIGNED"]
 
 VIEWER = "viewer"
 DESIGNED = "designed path"
-PORT_TRIES = 100
-"""Ports tried from the one asked for (the first free one is taken)."""
-
-
-def free_port(host: str, port: int, tries: int = PORT_TRIES) -> int:
-    """The first port from ``port`` that ``host`` can listen on; one-line errors for a bad host or none."""
-    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-        raise InputError(f"--port must be a number in 0..65535, got {port!r}")
-    try:
-        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
-    except (socket.gaierror, UnicodeError) as e:
-        raise InputError(f"--host {host}: not an address of this machine ({e})") from None
-    family = infos[0][0]
-    last: OSError | None = None
-    for p in range(port, min(port + tries, 65536)) if port else [0]:
-        with socket.socket(family, socket.SOCK_STREAM) as s:
-            try:
-                s.bind((host, p))
-                s.listen(1)
-                return int(s.getsockname()[1]) if p == 0 else p
-            except OSError as e:
-                last = e
-                if e.errno not in (98, 48, 10048, 13):  # in use / denied: try the next one
-                    break
-    why = last.strerror if last is not None and last.strerror else "in use"
-    raise InputError(f"--host {host} --port {port}: cannot listen there ({why}); pass another --port")
 
 
 class ViewerApp:
@@ -135,6 +109,8 @@ class ViewerApp:
         with self._wake:
             self._wake.notify_all()
         self._jobs.shutdown(wait=True, cancel_futures=True)
+        for thread in (self._worker, self._player):
+            thread.join(timeout=10.0)
         self.server.stop()
 
     def camera_names(self) -> list[str]:

@@ -1,16 +1,13 @@
 """Fixtures of the viewer tests: a small clip with depth, and an output folder of ``gsdit render`` of it
 (with field.npz); every app is started on 127.0.0.1 at a free port and stopped by the test."""
 
-import socket
-
 import numpy as np
 import pytest
 from cli_run import run
+from view.fixtures import H, T, W, free_local_port
 
 from gsdit.io.video import write_video
 from gsdit.synth import make_scene, render_scene
-
-T, H, W = 6, 40, 56
 
 
 @pytest.fixture(scope="session")
@@ -36,12 +33,6 @@ def rendered(clip_dir, tmp_path_factory):
     code, _, _ = run(argv, _Cap())
     assert code == 0
     return out
-
-
-def free_local_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture
