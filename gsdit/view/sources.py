@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import logging
+import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -100,6 +101,13 @@ def output_cameras(out_dir: Path, num_frames: int) -> dict[str, Trajectory]:
     return out
 
 
+def _load_field(path: Path) -> PseudoGaussianField:
+    try:
+        return load_field(path)
+    except zipfile.BadZipFile:  # gsdit.io.npz lets it through
+        raise InputError(f"{path}: cannot read field.npz (not an .npz archive)") from None
+
+
 def _poses(path: Path | None, num_frames: int) -> np.ndarray | None:
     if path is None:
         return None
@@ -149,7 +157,7 @@ def load_view_source(
         summary = _summary(path)
         fps = float((summary.get("clip") or {}).get("fps") or DEFAULT_FPS)
         if (path / "field.npz").is_file():
-            fld = load_field(path / "field.npz")
+            fld = _load_field(path / "field.npz")
             c2w = _poses(field_opts.poses, fld.num_frames)
         elif depth_opts.depth is None:
             raise InputError(
@@ -163,7 +171,7 @@ def load_view_source(
             raise InputError(f"--out: the viewer of the output folder {path} writes into it; drop --out")
         src = ViewSource(fld, path, fps, c2w, output_cameras(path, fld.num_frames), path.name, "output")
     elif path.is_file() and path.suffix == ".npz" and depth_opts.depth is None:
-        fld = load_field(path)
+        fld = _load_field(path)
         out_dir = _gsdit_folder_out(path, out, "field")
         fps = float((_summary(path.parent).get("clip") or {}).get("fps") or DEFAULT_FPS)
         c2w = _poses(field_opts.poses, fld.num_frames)
