@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/view_page.py              # ~1-2 min on 2 cores
     .venv/bin/python benchmarks/view_page.py --n 40
 
-A synthetic clip at 320x512 (24 frames) is rendered with ``gsdit render -t arcball:left``; ``gsdit view``
+A synthetic clip at 320x512 (48 frames) is rendered with ``gsdit render -t arcball:left``; ``gsdit view``
 serves it on 127.0.0.1 and headless Chromium (Debian's package, software WebGL) opens the page. With the
 camera "arcball-left-30" selected, the "Time" slider is changed through its number box N times; the
 latency of one frame is measured inside the page: from the input event of the slider's box
@@ -40,7 +40,7 @@ from served import CAMERA, Server, free_port, render_clip  # noqa: E402
 from gsdit.io.atomic import atomic_path  # noqa: E402
 
 RESULTS = REPO / "benchmarks" / "results"
-T, H, W = 24, 320, 512
+T, H, W = 48, 320, 512
 WINDOW = (1400, 900)
 
 # Page-side clock: the last input event on a "Time" box, and every src the look-through <img> gets.
@@ -141,16 +141,25 @@ def run(n):
             P.choose(browser, "Camera", CAMERA)
             P.click(browser, "Render path")
             t_job = time.perf_counter()
-            P.wait_for(browser, '"rendering" in Status', lambda b: "render" in P.status(b), 30)
-            running = lambda: "rendering" in P.status(browser)  # noqa: E731
-            during = _series(browser, n, times, until=running)
-            statuses = P.status(browser)
+            during, log = [], []
+            for i in range(4 * n):  # time changes until the job is done; those while it runs count
+                st = P.status(browser).strip()
+                if "rendered" in st or "error" in st:
+                    break
+                try:
+                    ms = _one_change(browser, times[i % len(times)])
+                except TimeoutError:
+                    ms = None
+                at = round(time.perf_counter() - t_job, 2)
+                log.append([at, None if ms is None else round(ms, 1), st[:40]])
+                if "rendering" in st:
+                    during.append(ms)
             P.wait_for(browser, '"rendered" in Status', lambda b: "rendered" in P.status(b), 300)
             res["job"] = {
                 **_summary(during),
                 "job_s": time.perf_counter() - t_job,
-                "status_at_end_of_series": statuses.strip()[:80],
                 "status_after": P.status(browser).strip()[:80],
+                "changes": log,  # [seconds since the click, latency ms, Status before the change]
             }
         finally:
             browser.quit()
