@@ -42,6 +42,7 @@ from gsdit.io.atomic import atomic_path  # noqa: E402
 RESULTS = REPO / "benchmarks" / "results"
 T, H, W = 48, 320, 512
 WINDOW = (1400, 900)
+TARGET_MS = 100  # the issue: a look-through frame at 320x512 reaches the page in <= 100 ms median
 
 # Page-side clock: the last input event on a "Time" box, and every src the look-through <img> gets.
 _INSTRUMENT = """
@@ -104,6 +105,7 @@ def _summary(ms):
         "updated": len(ok),
         "median_ms": statistics.median(ok) if ok else None,
         "p90_ms": sorted(ok)[int(0.9 * (len(ok) - 1))] if ok else None,
+        "max_ms": max(ok) if ok else None,
         "times_ms": [None if m is None else round(m, 1) for m in ms],
     }
 
@@ -188,11 +190,17 @@ def main(argv=None):
         "load_avg_before": os.getloadavg(),
     }
     res.update(run(max(args.n, 20)))
+    res["target_ms"] = TARGET_MS
+    res["meets_target"] = res["idle"]["median_ms"] is not None and res["idle"]["median_ms"] <= TARGET_MS
+    # responsive: changes made while the job runs update the image (at least 3, each within 1 s)
+    job = res["job"]
+    res["responsive_during_job"] = job["updated"] >= 3 and (job["max_ms"] or 1e9) <= 1000
     res["load_avg_after"] = os.getloadavg()
     args.out.mkdir(parents=True, exist_ok=True)
     with atomic_path(args.out / "view_page.json") as tmp:
         tmp.write_text(json.dumps(res, indent=2) + "\n")
     print(json.dumps({k: v for k, v in res.items() if k not in ("idle", "job")}, indent=1))
+    print("meets_target", res["meets_target"], "responsive_during_job", res["responsive_during_job"])
     for k in ("idle", "job"):
         print(k, {a: b for a, b in res[k].items() if a != "times_ms"})
     print(f"wrote {args.out / 'view_page.json'}")
