@@ -271,14 +271,13 @@ class ViewerApp:
         self.gui_save.on_click(guarded(lambda e: self.save_path()))
         self.gui_render.on_click(guarded(lambda e: self.render_path()))
         self.server.on_client_connect(self._on_connect)
+        c2w, cam = self.viewer_c2w, self.server.initial_camera  # a new page starts at the source camera
+        cam.position = tuple(c2w[:3, 3])
+        cam.look_at = tuple(c2w[:3, 3] + c2w[:3, 2] * self.scene_depth)
+        cam.up = tuple(-c2w[:3, 1])
+        cam.fov = float(2.0 * np.arctan(0.5 * self.source.height / self.source.K[1, 1]))
 
     def _on_connect(self, client) -> None:
-        c2w = self.viewer_c2w
-        client.camera.wxyz = vtf.SO3.from_matrix(c2w[:3, :3]).wxyz
-        client.camera.position = c2w[:3, 3]
-        client.camera.look_at = c2w[:3, 3] + c2w[:3, 2] * self.scene_depth
-        client.camera.up_direction = -c2w[:3, 1]
-
         @client.camera.on_update
         def _(cam) -> None:
             self.set_viewer_camera(*self._client_camera(cam))
@@ -376,7 +375,8 @@ class ViewerApp:
             color=color,
             wxyz=vtf.SO3.from_matrix(c2w[:3, :3]).wxyz,
             position=c2w[:3, 3],
-            thickness=0.005 * self.scene_depth,
+            thickness=2.0,
+            thickness_units="screen",
             **kw,
         )
 
@@ -388,7 +388,7 @@ class ViewerApp:
         if len(poses) > 1:
             seg = np.stack([poses[:-1, :3, 3], poses[1:, :3, 3]], axis=1).astype(np.float32)
             self.server.scene.add_line_segments(
-                f"{root}/path", seg, color, thickness=0.004 * self.scene_depth
+                f"{root}/path", seg, color, thickness=2.0, thickness_units="screen"
             )
 
     def _draw_static_scene(self) -> None:
@@ -405,7 +405,7 @@ class ViewerApp:
     def _draw_time(self) -> None:
         src = self.source
         cloud = point_cloud(src.field, self.t, src.src_c2w, self._subset)
-        size = 1.5 * self.scene_depth / float(src.K[0, 0])
+        size = self.scene_depth / float(src.K[0, 0])  # about a source pixel
         self.server.scene.add_point_cloud("/field", cloud.points, cloud.colors, point_size=size)
 
     def _draw_design(self) -> None:
