@@ -8,7 +8,7 @@ SOURCE is one of
   colours then come from the coded video, so "look through" is close to, not exactly, the render);
   the page writes into this folder;
 - a **field.npz** (``gsdit render --save-field``): the page writes into ``--out``, by default the folder
-  holding the file when that is a gsdit output folder;
+  holding the file when that is a gsdit output folder (whose cameras are shown, with those of ``--out``);
 - a **clip** (video, frame folder or RGB-D folder) with ``--depth``, as ``gsdit render`` takes it (the same
   option groups, and the same one-line errors); the page writes into ``--out``.
 
@@ -175,7 +175,10 @@ def load_view_source(
         out_dir = _gsdit_folder_out(path, out, "field")
         fps = float((_summary(path.parent).get("clip") or {}).get("fps") or DEFAULT_FPS)
         c2w = _poses(field_opts.poses, fld.num_frames)
-        cams = output_cameras(out_dir, fld.num_frames) if is_output_folder(out_dir) else {}
+        cams = {}  # the cameras of the field's own output folder, then those of --out
+        for folder in dict.fromkeys([path.parent, out_dir]):
+            if is_output_folder(folder):
+                cams.update(output_cameras(folder, fld.num_frames))
         src = ViewSource(fld, out_dir, fps, c2w, cams, path.stem, "field")
     else:
         if out is None:

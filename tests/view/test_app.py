@@ -165,3 +165,33 @@ def test_port_in_use_gives_the_next_free_port(out, start_app):
         app = start_app(src, port=port)
         assert app.port != port and app.port > port
         assert app.url.endswith(f":{app.port}")
+
+
+def test_posed_field_designs_global_paths(rendered, tmp_path, start_app):
+    """With --poses the world is the clip's: keyframes are world poses and the path is global."""
+    from gsdit.pipeline.options import FieldOptions
+
+    c2w = np.repeat(np.eye(4)[None], T, 0)
+    c2w[:, 0, 3] = np.linspace(0.0, 0.2, T)  # the source camera trucks right
+    np.save(tmp_path / "poses.npy", c2w)
+    src = load_view_source(
+        ClipOptions(video=rendered / "field.npz"),
+        field_opts=FieldOptions(poses=tmp_path / "poses.npy"),
+        out=tmp_path / "o",
+    )
+    app = start_app(src)
+    app.add_keyframe(c2w[0])
+    app.set_time(T - 1)
+    app.add_keyframe(c2w[0])  # a camera that stays where the source camera started
+    traj = app.design.trajectory()
+    assert traj.mode == "global"
+    app.select_camera(DESIGNED)
+    want = render_field(src.field, traj, src_c2w=c2w).rgb_uint8()[T - 1]
+    np.testing.assert_array_equal(app.look_through(), want)
+    # a relative camera of the folder is drawn beside the moving source camera
+    from gsdit.view.scene import world_poses
+
+    cam = src.cameras["arcball-left-30"]
+    np.testing.assert_allclose(world_poses(cam, c2w), c2w @ cam.c2w)
+    assert app.render_path("still").result(timeout=120) == tmp_path / "o" / "still"
+    assert load_trajectory(tmp_path / "o" / "still" / "trajectory.json").mode == "global"
