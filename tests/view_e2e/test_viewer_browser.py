@@ -47,7 +47,7 @@ def _settled(browser, old_src, quiet=0.6):
     raise TimeoutError("the look-through image did not settle")
 
 
-def _step_back(browser, wheel=8, dx=-120, dy=-60):
+def _step_back(browser, wheel=14, dx=-80, dy=-40):
     """Dismiss viser's notices, then zoom the viewer camera out (mouse wheel) and orbit it a little."""
     for x in browser.find_elements(By.CSS_SELECTOR, ".mantine-Notification-closeButton"):
         x.click()
