@@ -61,13 +61,19 @@ note();
 """
 
 
-# Resolves once the look-through has more srcs than arguments[0] (or after arguments[1] ms): the wait
-# runs inside the page, so no polling from here competes for the cores.
+# Resolves with the latency (ms) from the last input event after the first arguments[0] ones to the first
+# look-through src after it, or null after arguments[1] ms: the wait runs inside the page, so no polling
+# from here competes for the cores.
 _AWAIT = """
 const [n, ms, done] = arguments; const t0 = performance.now();
 (function check() {
-  if (window.__gs.img.length > n) return done(true);
-  if (performance.now() - t0 > ms) return done(false);
+  const inp = window.__gs.input.slice(n);
+  if (inp.length) {
+    const last = inp[inp.length - 1];
+    const img = window.__gs.img.find(e => e[0] > last);
+    if (img) return done(img[0] - last);
+  }
+  if (performance.now() - t0 > ms) return done(null);
   setTimeout(check, 2);
 })();
 """
@@ -75,15 +81,12 @@ const [n, ms, done] = arguments; const t0 = performance.now();
 
 def _one_change(browser, t, timeout=10.0):
     """Set "Time" to t; the page-side latency (ms) from the input event to a new look-through src."""
-    n_img = browser.execute_script("return window.__gs.img.length")
     n_in = browser.execute_script("return window.__gs.input.length")
     P.set_slider(browser, "Time", t)
-    if not browser.execute_async_script(_AWAIT, n_img, 1000 * timeout):
+    ms = browser.execute_async_script(_AWAIT, n_in, 1000 * timeout)
+    if ms is None:
         raise TimeoutError(f"no look-through image for Time={t} in {timeout:.0f} s")
-    gs = browser.execute_script("return window.__gs")
-    t_in = gs["input"][n_in:]
-    t_img = gs["img"][n_img][0]
-    return t_img - (t_in[-1] if t_in else t_img)
+    return ms
 
 
 def _series(browser, n, times, until=None):
