@@ -76,6 +76,7 @@ class ViewerApp:
         self._stopped = threading.Event()
         self._wake = threading.Condition()
         self._pending = False
+        self._cloud_pending = False
         p0 = source.field.positions[0]
         z = p0[:, 2][np.isfinite(p0[:, 2]) & (p0[:, 2] > 0)]
         self.scene_depth = float(np.median(z)) if z.size else 1.0
@@ -127,7 +128,7 @@ class ViewerApp:
             self.t = t
             self.gui_time.value = t
             self._select_key_at(t)
-        self._draw_time()
+            self._cloud_pending = True  # drawn by the look worker, after the image: the image goes first
         self.request_look()
 
     def select_camera(self, name: str) -> None:
@@ -356,6 +357,10 @@ class ViewerApp:
                 self.gui_image.image = self.look_through()
             except InputError as e:
                 self._status(f"error: {e}")
+            with self._lock:
+                cloud, self._cloud_pending = self._cloud_pending, False
+            if cloud:
+                self._draw_time()
 
     def _play_loop(self) -> None:
         while not self._stopped.wait(1.0 / max(self.source.fps, 1.0)):

@@ -30,7 +30,7 @@ __all__ = [
     "camera_color",
 ]
 
-MAX_POINTS = 200_000
+MAX_POINTS = 30_000
 """Most points the page is sent for the field at one time (the browser stays fluid)."""
 
 MAX_FRUSTUMS = 12
