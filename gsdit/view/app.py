@@ -51,6 +51,8 @@ from gsdit.view.writes import SAVE_FORMATS, OutputFolder
 
 __all__ = ["ViewerApp", "VIEWER", "DESIGNED"]
 
+CLOUD_DELAY_S = 0.25
+"""Pause in look-through requests after which the point cloud of the new time is sent."""
 VIEWER = "viewer"
 DESIGNED = "designed path"
 
@@ -346,17 +348,24 @@ class ViewerApp:
             self._wake.notify()
 
     def _look_worker(self) -> None:
+        """Renders the latest look-through request; the point cloud of a new time is sent once the requests
+        have paused for CLOUD_DELAY_S (while a slider moves, only the image travels to the page)."""
         while not self._stopped.is_set():
             with self._wake:
                 while not self._pending and not self._stopped.is_set():
-                    self._wake.wait(timeout=1.0)
-                self._pending = False
+                    if self._cloud_pending and not self._wake.wait(timeout=CLOUD_DELAY_S):
+                        break  # quiet for a moment: time to send the cloud
+                    if not self._cloud_pending:
+                        self._wake.wait(timeout=1.0)
+                pending, self._pending = self._pending, False
             if self._stopped.is_set():
                 return
-            try:
-                self.gui_image.image = self.look_through()
-            except InputError as e:
-                self._status(f"error: {e}")
+            if pending:
+                try:
+                    self.gui_image.image = self.look_through()
+                except InputError as e:
+                    self._status(f"error: {e}")
+                continue
             with self._lock:
                 cloud, self._cloud_pending = self._cloud_pending, False
             if cloud:
