@@ -27,7 +27,7 @@ import numpy as np
 from gsdit.camera import Trajectory, preview_trajectory, save_trajectory, validate_trajectory
 from gsdit.camera.formats import ExportContext, formats, get_format, write_cameras
 from gsdit.errors import InputError
-from gsdit.field import PseudoGaussianField, render_field
+from gsdit.field import PseudoGaussianField, RenderedVideo, render_field
 from gsdit.io.clip import Clip
 from gsdit.io.contact_sheet import save_contact_sheet
 from gsdit.io.video import write_video
@@ -41,6 +41,8 @@ __all__ = [
     "check_trajectories",
     "check_export_formats",
     "export_filename",
+    "CAMERA_FILES",
+    "write_camera_files",
 ]
 
 log = logging.getLogger(__name__)
@@ -93,6 +95,19 @@ def check_export_formats(names: Sequence[str]) -> None:
             raise InputError(
                 f"--export-cameras {name}: gsdit reads it but does not write it; it writes {writable}"
             )
+
+
+CAMERA_FILES = ("guidance.mp4", "mask.mp4", "trajectory.json")
+"""What every camera folder holds (``export_cameras`` may add more)."""
+
+
+def write_camera_files(
+    folder: Path, video: RenderedVideo, traj: Trajectory, fps: float, crf: int = 18
+) -> None:
+    """One camera's :data:`CAMERA_FILES` in ``folder``: guidance video, coverage mask, trajectory."""
+    write_video(folder / "guidance.mp4", video.rgb_uint8(), fps, crf=crf)
+    write_video(folder / "mask.mp4", video.mask_uint8(), fps, crf=crf)
+    save_trajectory(traj, folder / "trajectory.json")
 
 
 def check_trajectories(clip: Clip, trajectories: Sequence[Trajectory]) -> None:
@@ -153,9 +168,7 @@ def reshoot(
             )
             cam_dir = tmp / folder
             cam_dir.mkdir()
-            write_video(cam_dir / "guidance.mp4", video.rgb_uint8(), clip.fps, crf=crf)
-            write_video(cam_dir / "mask.mp4", video.mask_uint8(), clip.fps, crf=crf)
-            save_trajectory(traj, cam_dir / "trajectory.json")
+            write_camera_files(cam_dir, video, traj, clip.fps, crf=crf)
             for fmt in export_cameras:
                 write_cameras(traj, cam_dir / export_filename(fmt), fmt, export_ctx)
             cov = float(video.alpha.mean())

@@ -21,21 +21,19 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-from gsdit.camera import Trajectory, save_trajectory
+from gsdit.camera import Trajectory
 from gsdit.camera.formats import ExportContext, write_cameras
 from gsdit.errors import InputError
 from gsdit.field import render_field
 from gsdit.io.atomic import atomic_dir, atomic_path
-from gsdit.io.video import write_video
 from gsdit.pipeline.outputs import MANIFEST, list_files, manifest_files, record_outputs
-from gsdit.pipeline.reshoot import export_filename
+from gsdit.pipeline.reshoot import CAMERA_FILES, export_filename, write_camera_files
 from gsdit.utils.names import safe_name
 from gsdit.view.sources import ViewSource
 
-__all__ = ["SAVE_FORMATS", "saved_filename", "OutputFolder", "CAMERA_FILES"]
+__all__ = ["SAVE_FORMATS", "saved_filename", "OutputFolder"]
 
 SAVE_FORMATS = ("gsdit", "nerfstudio", "camera-path", "realestate10k")
-CAMERA_FILES = ("guidance.mp4", "mask.mp4", "trajectory.json")
 
 
 def saved_filename(name: str, fmt: str) -> str:
@@ -127,8 +125,6 @@ class OutputFolder:
             self.target(name)  # the folder may have changed while rendering
             self._ensure_manifest()
             with atomic_dir(folder) as tmp:
-                write_video(tmp / "guidance.mp4", video.rgb_uint8(), src.fps)
-                write_video(tmp / "mask.mp4", video.mask_uint8(), src.fps)
-                save_trajectory(traj, tmp / "trajectory.json")
+                write_camera_files(tmp, video, traj, src.fps)
             record_outputs(self.root, [f"{name}/{f}" for f in CAMERA_FILES])
         return folder
