@@ -162,8 +162,19 @@ class VideoScores:
         )
 
 
+class _Written:
+    """What the typed reports share: written as their JSON (naming their plot) and their plot."""
+
+    def write(self, json_path: str | Path, plot_path: str | Path | None = None) -> Path:
+        """Write the JSON and the plot (default: the JSON's name, .png); returns the plot's path."""
+        js, png = check_outputs(json_path, plot_path)
+        _write_json(replace(self, plot_file=_plot_name(png, js)).to_json(), js)
+        self.save_plot(png)
+        return png
+
+
 @dataclass
-class TrackingReport:
+class TrackingReport(_Written):
     """A tracking benchmark: ``method`` on ``data``, the mean metrics per group and every video's scores."""
 
     method: str
@@ -204,13 +215,6 @@ class TrackingReport:
             track_seconds=doc["track_seconds"],
             plot_file=doc.get("plot"),
         )
-
-    def write(self, json_path: str | Path, plot_path: str | Path | None = None) -> Path:
-        """Write the JSON and the plot (default: the JSON's name, .png); returns the plot's path."""
-        js, png = check_outputs(json_path, plot_path)
-        _write_json(replace(self, plot_file=_plot_name(png, js)).to_json(), js)
-        self.save_plot(png)
-        return png
 
     def save_plot(self, path: str | Path) -> Path:
         plot_tracking([self], path)
@@ -284,7 +288,7 @@ def plot_tracking(reports: list[TrackingReport], path: str | Path) -> None:
 
 
 @dataclass
-class NovelViewReport:
+class NovelViewReport(_Written):
     """A novel-view benchmark on ``data``: the summary, per-frame curves and (synth) every run's scores."""
 
     data: str
@@ -326,13 +330,6 @@ class NovelViewReport:
             runs=doc.get("runs"),
             plot_file=doc.get("plot"),
         )
-
-    def write(self, json_path: str | Path, plot_path: str | Path | None = None) -> Path:
-        """Write the JSON and the plot (default: the JSON's name, .png); returns the plot's path."""
-        js, png = check_outputs(json_path, plot_path)
-        _write_json(replace(self, plot_file=_plot_name(png, js)).to_json(), js)
-        self.save_plot(png)
-        return png
 
     def table(self):
         """A rich Table of the report: per direction (synth) or the summary (rgbd)."""
