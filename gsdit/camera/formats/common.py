@@ -15,7 +15,7 @@ import numpy as np
 
 from gsdit.camera.formats.base import HEAD_BYTES, ExportContext, ImportContext, read_text
 from gsdit.camera.se3 import rigidity_error
-from gsdit.camera.trajectory import MODES, RIGID_TOL, Trajectory
+from gsdit.camera.trajectory import MODES, RIGID_TOL, Trajectory, validate_trajectory
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
 
@@ -32,6 +32,7 @@ __all__ = [
     "json_suffix",
     "top_level_keys",
     "export_K",
+    "export_setup",
     "json_object",
     "whole_pixels",
     "gsdit_meta",
@@ -211,6 +212,13 @@ def export_K(traj: Trajectory, ctx: ExportContext, where: str, fmt: str) -> np.n
     if skew.any():
         raise InputError(f"{where}: {fmt} has no skew, and frame {int(np.argmax(skew))}'s K has one")
     return K
+
+
+def export_setup(traj: Trajectory, ctx: ExportContext, path: Path, fmt: str) -> tuple[int, int, np.ndarray]:
+    """What every writer starts from: the trajectory checked, the image size (W, H) and the K to store."""
+    validate_trajectory(traj)
+    W, H = clip_size(ImportContext(width=ctx.width, height=ctx.height), (0, 0), str(path))
+    return W, H, export_K(traj, ctx, str(path), fmt)
 
 
 def json_object(data: object, path: Path, what: str) -> dict:

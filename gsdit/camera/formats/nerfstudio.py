@@ -33,7 +33,7 @@ from gsdit.camera.formats.common import (
     GL_TO_CV,
     check_rigid,
     clip_size,
-    export_K,
+    export_setup,
     gsdit_meta,
     gsdit_meta_out,
     is_number,
@@ -121,9 +121,7 @@ def _read_transforms(path: Path, ctx: ImportContext) -> list[Trajectory]:
 
 
 def _write_transforms(traj: Trajectory, path: Path, ctx: ExportContext) -> None:
-    validate_trajectory(traj)
-    W, H = clip_size(ImportContext(width=ctx.width, height=ctx.height), (0, 0), str(path))
-    K = export_K(traj, ctx, str(path), "transforms.json")
+    W, H, K = export_setup(traj, ctx, path, "transforms.json")
     frames = []
     for t in range(len(traj)):
         frames.append(

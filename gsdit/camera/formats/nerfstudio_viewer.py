@@ -33,7 +33,7 @@ from gsdit.camera.formats.common import (
     GL_TO_CV,
     check_rigid,
     clip_size,
-    export_K,
+    export_setup,
     gsdit_meta,
     gsdit_meta_out,
     json_object,
@@ -116,9 +116,7 @@ def _read_camera_path(path: Path, ctx: ImportContext) -> list[Trajectory]:
 
 
 def _write_camera_path(traj: Trajectory, path: Path, ctx: ExportContext) -> None:
-    validate_trajectory(traj)
-    W, H = clip_size(ImportContext(width=ctx.width, height=ctx.height), (0, 0), str(path))
-    K = export_K(traj, ctx, str(path), "camera_path.json")
+    W, H, K = export_setup(traj, ctx, path, "camera_path.json")
     fx, fy, cx, cy = K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]
     bad = (np.abs(fx - fy) > SQUARE_TOL * fy) | (np.abs(cx - W / 2) > SQUARE_TOL * W)
     bad |= np.abs(cy - H / 2) > SQUARE_TOL * H

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from gsdit.camera.formats.base import CameraFormat, ExportContext, ImportContext, read_text
-from gsdit.camera.formats.common import check_rigid, clip_size, export_K
+from gsdit.camera.formats.common import check_rigid, clip_size, export_setup
 from gsdit.camera.trajectory import MODES, Trajectory, validate_trajectory
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_path
@@ -167,9 +167,7 @@ def _read(path: Path, ctx: ImportContext) -> list[Trajectory]:
 
 
 def _write(traj: Trajectory, path: Path, ctx: ExportContext) -> None:
-    validate_trajectory(traj)
-    W, H = clip_size(ImportContext(width=ctx.width, height=ctx.height), (0, 0), f"{path}")
-    K = export_K(traj, ctx, str(path), "RealEstate10K")
+    W, H, K = export_setup(traj, ctx, path, "RealEstate10K")
     if not (math.isfinite(ctx.fps) and ctx.fps > 0):
         raise InputError(f"{path}: fps must be positive, got {ctx.fps}")
     query = {"name": traj.name, "mode": traj.mode, "size": f"{W}x{H}", "fps": repr(float(ctx.fps))}
