@@ -1,12 +1,17 @@
 """Building pseudo 4D Gaussian fields: from per-frame depth, from dense tracks, from one posed frame.
 
-Every builder places one Gaussian per source pixel, with the colour of that pixel, a constant opacity
-and a constant isotropic scale chosen so that the Gaussian covers about one source pixel:
+Every builder places one Gaussian per source pixel, with the colour of that pixel and a constant
+opacity. Its size is chosen when it is drawn (:mod:`gsdit.field.sizing`, ``sizing="adaptive"``, the
+default) from its *footprint*, the world size of one source pixel where it was lifted:
 
-    s_n = scale_px · z_n / f        (f = the mean focal length of K, z_n a representative depth)
+    footprint_n = z_n / f        (f = the mean focal length of K, z_n its depth in its reference frame;
+                                  depth fields: its depth in the current frame)
 
-``scale_px`` is the standard deviation in source pixels (default 0.6: with the rasterizer's 0.3 px²
-dilation a fronto-parallel surface seen from the source camera is covered without holes or blur).
+Track fields store it (``field.footprint``); depth fields derive it per frame from the positions. The
+fixed isotropic scale ``scale_px · z_n / f`` (``field.scales``) is what ``sizing="fixed"`` draws:
+``scale_px`` is the standard deviation in source pixels (default 0.6; depth fields take z_n per pixel as
+its median depth over the clip, which is why fixed sizing leaves a lattice where a near object uncovers
+a far background).
 """
 
 from __future__ import annotations
@@ -74,6 +79,10 @@ def _colors(frames: np.ndarray) -> np.ndarray:
 def _scales(z: np.ndarray, K: np.ndarray, scale_px: float) -> np.ndarray:
     f = 0.5 * (K[0, 0] + K[1, 1])
     return (scale_px * z / f).astype(np.float32)
+
+
+def _footprint(z: np.ndarray, K: np.ndarray) -> np.ndarray:
+    return np.maximum(z, 1e-6).astype(np.float32) / np.float32(0.5 * (K[0, 0] + K[1, 1]))
 
 
 def from_depth(
@@ -172,6 +181,8 @@ def from_tracks(
         image_size=(H, W),
         source="tracks",
         alive=valid.reshape(T, H * W),
+        reference=np.full(H * W, q, np.int32),
+        footprint=_footprint(z_q, Ks[q]),
     )
 
 
@@ -223,4 +234,6 @@ def from_reference_frame(
         image_size=(H, W),
         source="tracks",
         alive=np.broadcast_to(valid, (T, H * W)).copy(),
+        reference=np.full(H * W, reference, np.int32),
+        footprint=_footprint(np.where(valid, d.reshape(-1), 1.0), K),
     )

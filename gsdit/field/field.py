@@ -15,6 +15,14 @@ Layout (and the ``field.npz`` file format of DESIGN.md): T frames, N Gaussians,
     image_size (H, W)              source resolution
     source     "depth" | "tracks"  how the positions were obtained
     alive      [T, N] bool         optional: Gaussians that exist at time t (valid depth, kept tracks)
+    reference  [N] int32           optional (track fields): the frame whose pixel Gaussian n is; several
+                                   values make a multi-reference field (:mod:`gsdit.field.multi`)
+    footprint  [N] float32         optional (track fields): the world size in metres of one source pixel of
+                                   Gaussian n in its reference frame (depth / focal length there)
+
+Depth fields need neither: Gaussian n is pixel n of frame t at every t, and its footprint at time t is
+z_t / f. The footprint is what the renderer's ``sizing="adaptive"`` (:mod:`gsdit.field.sizing`) needs to
+size every Gaussian for the camera it is drawn in; ``scales`` are the fixed sizes of ``sizing="fixed"``.
 """
 
 from __future__ import annotations
@@ -30,6 +38,8 @@ from gsdit.io.npz import read_npz
 
 __all__ = ["PseudoGaussianField", "FrameGaussians", "save_field", "load_field"]
 
+LEGACY_SCALE_PX = 0.6  # the builders' fixed scale (source px) before footprints were stored
+
 
 @dataclass
 class FrameGaussians:
@@ -39,6 +49,7 @@ class FrameGaussians:
     colors: np.ndarray  # [M, 3] float32
     opacities: np.ndarray  # [M] float32
     scales: np.ndarray  # [M] or [M, 3] float32
+    footprint: np.ndarray | None = None  # [M] float32 metres per source pixel at the Gaussian's reference
 
 
 @dataclass(frozen=True)
@@ -53,6 +64,8 @@ class PseudoGaussianField:
     image_size: tuple[int, int]  # (H, W)
     source: str = "depth"
     alive: np.ndarray | None = None  # [T, N] bool
+    reference: np.ndarray | None = None  # [N] int32 frame index
+    footprint: np.ndarray | None = None  # [N] float32 metres
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "positions", np.asarray(self.positions, dtype=np.float32))
@@ -78,18 +91,33 @@ class PseudoGaussianField:
             object.__setattr__(self, "alive", np.asarray(self.alive, dtype=bool))
             if self.alive.shape != (T, N):
                 raise InputError(f"field alive must be [{T},{N}], got {self.alive.shape}")
+        if self.reference is not None:
+            ref = np.asarray(self.reference)
+            if ref.shape != (N,) or not np.issubdtype(ref.dtype, np.integer):
+                raise InputError(f"field reference must be [{N}] integers, got {ref.dtype} {ref.shape}")
+            if ref.size and (ref.min() < 0 or ref.max() >= T):
+                raise InputError(f"field reference frames must lie in 0..{T - 1}")
+            object.__setattr__(self, "reference", ref.astype(np.int32))
+        if self.footprint is not None:
+            object.__setattr__(self, "footprint", np.asarray(self.footprint, dtype=np.float32))
+            if self.footprint.shape != (N,):
+                raise InputError(f"field footprint must be [{N}], got {self.footprint.shape}")
         self._check_values()
 
     def _check_values(self) -> None:
         """Finite positions, colours in [0, 1], finite scales > 0, opacities in (0, 1], a usable K."""
-        for name in ("positions", "colors", "scales", "opacities"):
+        for name in ("positions", "colors", "scales", "opacities", "footprint"):
             a = getattr(self, name)
+            if a is None:
+                continue
             if not np.all(np.isfinite(a)):
                 raise InputError(f"field {name} hold non-finite values ({np.count_nonzero(~np.isfinite(a))})")
         if self.colors.size and (self.colors.min() < 0 or self.colors.max() > 1):
             raise InputError("field colors must lie in [0, 1]")
         if self.scales.size and self.scales.min() <= 0:
             raise InputError("field scales must be > 0")
+        if self.footprint is not None and self.footprint.size and self.footprint.min() <= 0:
+            raise InputError("field footprint must be > 0")
         if self.opacities.size and (self.opacities.min() <= 0 or self.opacities.max() > 1):
             raise InputError("field opacities must lie in (0, 1]")
         if not np.all(np.isfinite(self.K)) or not (self.K[0, 0] > 0 and self.K[1, 1] > 0):
@@ -112,29 +140,73 @@ class PseudoGaussianField:
     def colors_at(self, t: int) -> np.ndarray:  # [N, 3]
         return self.colors if self.colors.ndim == 2 else self.colors[t]
 
-    def frame(self, t: int, time: float | None = None) -> FrameGaussians:
-        """The Gaussians alive at frame ``t``; ``time`` (fractional source time) interpolates positions.
+    @property
+    def focal(self) -> float:
+        """The mean focal length of the source camera (px)."""
+        return float(0.5 * (self.K[0, 0] + self.K[1, 1]))
 
-        Interpolation between frames is meaningful only for track fields, where Gaussian n is the same
-        surface point at every time; depth fields use the nearest frame.
+    @property
+    def references(self) -> list[int]:
+        """The reference frames of a track field (one for a single-reference field); [] for depth fields."""
+        return [] if self.reference is None else sorted({int(r) for r in np.unique(self.reference)})
+
+    def frame(self, t: int, time: float | None = None) -> FrameGaussians:
+        """The Gaussians alive at frame ``t``; ``time`` (fractional source time) interpolates.
+
+        Track fields: Gaussian n is the same surface point at every time, so its position is interpolated
+        linearly between the two frames around ``time`` (alive where alive in both). Depth fields: pixel n
+        of frame t0 and of frame t1 = t0 + 1 is blended (position and colour) where its two depths agree
+        within 5 % (the same surface, moving), and taken from the nearer frame in time where they do not
+        (a depth edge passing through the pixel: blending would leave a point floating between the two
+        surfaces); a pixel alive in only one of the two frames comes from that one. Slow motion therefore
+        moves on every output frame instead of holding frames.
         """
         T = self.num_frames
         if not 0 <= t < T:
             raise InputError(f"frame {t} outside the field's 0..{T - 1}")
-        pos = self.positions[t]
-        keep = self.alive[t] if self.alive is not None else None
-        if time is not None and self.source == "tracks" and T > 1:
-            time = float(np.clip(time, 0, T - 1))
-            t0 = int(np.floor(time))
-            t1 = min(t0 + 1, T - 1)
-            a = np.float32(time - t0)
+        if time is None or T == 1 or float(time) == int(np.floor(time)):
+            if time is not None:
+                t = int(np.clip(np.floor(time), 0, T - 1))
+            return self._select(self.positions[t], self.colors_at(t), self._alive(t))
+        time = float(np.clip(time, 0, T - 1))
+        t0 = int(np.floor(time))
+        t1 = min(t0 + 1, T - 1)
+        a = np.float32(time - t0)
+        if self.source == "tracks":
             pos = (1 - a) * self.positions[t0] + a * self.positions[t1]
-            if self.alive is not None:
-                keep = self.alive[t0] & self.alive[t1]
-        colors = self.colors_at(t)
+            keep = None if self.alive is None else self.alive[t0] & self.alive[t1]
+            return self._select(pos, self.colors_at(t0), keep)
+        p0, p1 = self.positions[t0], self.positions[t1]
+        al0, al1 = self._alive(t0), self._alive(t1)
+        al0 = np.ones(len(p0), bool) if al0 is None else al0
+        al1 = np.ones(len(p1), bool) if al1 is None else al1
+        z0, z1 = p0[:, 2], p1[:, 2]
+        same = al0 & al1 & (np.abs(z1 - z0) <= 0.05 * np.maximum(np.minimum(z0, z1), 1e-6))
+        near0 = a < 0.5
+        use0 = ~same & (al0 & (near0 | ~al1))  # not blended: frame t0's pixel where it is nearer or alone
+        w = np.where(same, a, np.where(use0, 0.0, 1.0)).astype(np.float32)[:, None]
+        pos = (1 - w) * p0 + w * p1
+        colors = (1 - w) * self.colors_at(t0) + w * self.colors_at(t1)
+        return self._select(pos, colors, al0 | al1)
+
+    def _alive(self, t: int) -> np.ndarray | None:
+        return None if self.alive is None else self.alive[t]
+
+    def footprints(self, positions: np.ndarray) -> np.ndarray:  # [N] float32
+        """Metres per source pixel of every Gaussian: its stored footprint (track fields); for a depth
+        field its depth in ``positions`` (the frame's own) over the focal length; for a track field
+        written before footprints were stored, its scale over the builders' former 0.6 px."""
+        if self.footprint is not None:
+            return self.footprint
+        if self.source == "depth":
+            return np.maximum(positions[:, 2], 1e-6).astype(np.float32) / np.float32(self.focal)
+        return (self.scales if self.scales.ndim == 1 else self.scales.mean(-1)) / np.float32(LEGACY_SCALE_PX)
+
+    def _select(self, pos, colors, keep) -> FrameGaussians:
+        foot = self.footprints(pos)
         if keep is None:
-            return FrameGaussians(pos, colors, self.opacities, self.scales)
-        return FrameGaussians(pos[keep], colors[keep], self.opacities[keep], self.scales[keep])
+            return FrameGaussians(pos, colors, self.opacities, self.scales, foot)
+        return FrameGaussians(pos[keep], colors[keep], self.opacities[keep], self.scales[keep], foot[keep])
 
     def with_positions(self, positions: np.ndarray) -> PseudoGaussianField:
         return replace(self, positions=positions)
@@ -151,8 +223,9 @@ def save_field(field: PseudoGaussianField, path: str | os.PathLike, compress: bo
         image_size=np.asarray(field.image_size, dtype=np.int64),
         source=np.asarray(field.source),
     )
-    if field.alive is not None:
-        arrays["alive"] = field.alive
+    for key in ("alive", "reference", "footprint"):
+        if getattr(field, key) is not None:
+            arrays[key] = getattr(field, key)
     with atomic_path(path) as tmp:
         (np.savez_compressed if compress else np.savez)(tmp, **arrays)
 
@@ -178,6 +251,8 @@ def load_field(path: str | os.PathLike) -> PseudoGaussianField:
             image_size=_image_size(z["image_size"], path),
             source=str(z["source"]),
             alive=z.get("alive"),
+            reference=z.get("reference"),
+            footprint=z.get("footprint"),
         )
     except InputError as e:
         raise InputError(e if str(e).startswith(f"{path}: ") else f"{path}: {e}") from None

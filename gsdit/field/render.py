@@ -9,6 +9,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
+from gsdit.field.sizing import NORMALISE_FROM, SIZINGS, adaptive_scales
 from gsdit.render import MAX_PIXELS, rasterize
 
 __all__ = ["RenderedVideo", "render_field", "source_times"]
@@ -38,6 +39,16 @@ def source_times(trajectory, num_source_frames: int) -> np.ndarray:  # [T_out] f
     return times
 
 
+def normalise_coverage(rgb: np.ndarray, alpha: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """Colour divided by coverage where α ≥ ``NORMALISE_FROM``, fading linearly to ``background`` below:
+    ``c̄ · k + background · (1 − k)`` with c̄ = (rgb − (1 − α)·background) / α and k = min(1, α / 0.5)."""
+    a = alpha[..., None]
+    fg = rgb - (1.0 - a) * background
+    k = np.minimum(1.0, a / NORMALISE_FROM)
+    c = np.divide(fg, a, out=np.zeros_like(fg), where=a > 1e-6)
+    return np.clip(c * k + background * (1.0 - k), 0.0, 1.0).astype(np.float32)
+
+
 def render_field(
     field: PseudoGaussianField,
     trajectory,  # gsdit.camera.Trajectory
@@ -47,14 +58,22 @@ def render_field(
     background: np.ndarray | None = None,  # [3]
     backend: str = "auto",
     on_frame: Callable[[int], None] | None = None,
+    sizing: str = "adaptive",
 ) -> RenderedVideo:
     """Render frame i of the trajectory from the field at source time ``time[i]`` (default i).
 
     The camera of frame i, expressed in source-camera coordinates of that time, is M_i =
     ``trajectory.camera_from_source(src_c2w)[i]``; a Gaussian at p (source camera t) is drawn at
     M_i⁻¹ p. Intrinsics are the trajectory's per-frame K, or the field's. ``on_frame(i)`` is called
-    after each frame (progress bars).
+    after each frame (progress bars). Fractional source times interpolate (:meth:`PseudoGaussianField.frame`).
+
+    ``sizing="adaptive"`` (default) sizes every Gaussian for the output camera (:mod:`gsdit.field.sizing`)
+    and divides the colour by the coverage α where α ≥ 0.5 (fading linearly to the background below), so
+    a magnified surface keeps its brightness between Gaussians; ``"fixed"`` draws ``field.scales`` and
+    returns the plain composite (the renderer before adaptive sizing).
     """
+    if sizing not in SIZINGS:
+        raise InputError(f"sizing must be one of {', '.join(SIZINGS)}, got {sizing!r}")
     H, W = field.image_size
     H, W = height or H, width or W
     if H * W > MAX_PIXELS:  # before the [T, H, W, 3] outputs are allocated
@@ -70,15 +89,20 @@ def render_field(
     rgb = np.zeros((n, H, W, 3), np.float32)
     alpha = np.zeros((n, H, W), np.float32)
     depth = np.zeros((n, H, W), np.float32)
+    bg = np.zeros(3, np.float32) if background is None else np.asarray(background, np.float32).reshape(3)
     for i in range(n):
-        t = int(round(times[i]))
-        g = field.frame(t, time=times[i])
+        g = field.frame(int(np.floor(times[i])), time=times[i])
         w2c = np.linalg.inv(cams[i])
         means = (g.means.astype(np.float64) @ w2c[:3, :3].T + w2c[:3, 3]).astype(np.float32)
-        out = rasterize(
-            means, g.colors, g.opacities, g.scales, Ks[i], W, H, background=background, backend=backend
-        )
+        if sizing == "adaptive":
+            f_out = 0.5 * (Ks[i][0, 0] + Ks[i][1, 1])
+            scales = adaptive_scales(g.footprint, means[:, 2], f_out)
+        else:
+            scales = g.scales
+        out = rasterize(means, g.colors, g.opacities, scales, Ks[i], W, H, background=bg, backend=backend)
         rgb[i], alpha[i], depth[i] = out.rgb, out.alpha, out.depth
+        if sizing == "adaptive":
+            rgb[i] = normalise_coverage(rgb[i], alpha[i], bg)
         if on_frame is not None:
             on_frame(i)
     return RenderedVideo(rgb=rgb, alpha=alpha, depth=depth)
