@@ -18,9 +18,12 @@ from gsdit.field import (
 )
 from gsdit.field.builders import check_field_params
 from gsdit.field.edit import parse_axis, parse_vector
+from gsdit.field.multi import reference_mask
+from gsdit.field.sizing import SIZINGS
 from gsdit.io.clip import Clip
 from gsdit.io.tracks import load_tracks
 from gsdit.pipeline.options import EditOptions, FieldFrom, FieldOptions
+from gsdit.pipeline.references import build_multi_reference, check_reference_options
 from gsdit.pipeline.source import load_edit_mask
 
 __all__ = ["PreparedEdit", "prepare_edit", "check_field_options", "build_field"]
@@ -41,6 +44,9 @@ def check_field_options(opts: FieldOptions) -> None:
         raise InputError("--field-from tracks needs --tracks tracks.npz")
     if opts.tracks is not None and opts.field_from is not FieldFrom.tracks:
         raise InputError("--tracks goes with --field-from tracks")
+    if opts.sizing not in SIZINGS:
+        raise InputError(f"--sizing must be one of {', '.join(SIZINGS)}, got {opts.sizing!r}")
+    check_reference_options(opts)
 
 
 def prepare_edit(clip: Clip, opts: EditOptions) -> PreparedEdit | None:
@@ -58,11 +64,20 @@ def prepare_edit(clip: Clip, opts: EditOptions) -> PreparedEdit | None:
     return PreparedEdit(edit, load_edit_mask(opts.edit_mask, clip))
 
 
-def build_field(clip: Clip, opts: FieldOptions, edit: PreparedEdit | None = None) -> PseudoGaussianField:
-    """The field of ``clip``: from its tracks (``--field-from tracks``), from one frame held static in the
-    world (``--static-frame``, posed clips), or from per-frame depth lifting (the default)."""
+def build_field(
+    clip: Clip, opts: FieldOptions, edit: PreparedEdit | None = None, progress=None
+) -> PseudoGaussianField:
+    """The field of ``clip``: several references fused (``--references``), from its tracks
+    (``--field-from tracks``), from one frame held static in the world (``--static-frame``, posed clips),
+    or from per-frame depth lifting (the default)."""
     check_field_options(opts)
     query = None
+    if opts.references is not None:
+        field, _, _ = build_multi_reference(clip, opts, progress)
+        if edit is None:
+            return field
+        mask = edit.mask if edit.mask.ndim == 3 else np.broadcast_to(edit.mask, clip.frames.shape[:3])
+        return apply_rigid_edit(field, reference_mask(field, mask), edit.edit)
     if opts.field_from is FieldFrom.tracks:
         tr = load_tracks(opts.tracks)
         if tr.shape != (clip.num_frames, clip.height, clip.width):

@@ -98,7 +98,18 @@ class FieldOptions:
     )
     drop_occluded: bool = opt(False, "Track fields: hide points while the tracks say occluded.")
     poses: Path | None = opt(None, "Camera-to-world poses [T,4,4] (npy, txt, or *.pose.txt folder).")
-    scale_px: float = opt(0.6, "Gaussian standard deviation in source pixels.")
+    references: str | None = opt(
+        None,
+        "Multi-reference field: auto (greedy, where the set covers least), N (evenly spaced) or frames "
+        "i,j,k; each reference is carried by its own dense tracks (--tracker), or by a posed clip's poses.",
+    )
+    motion: str = opt("auto", "How references move: tracks, poses (static scene) or auto (poses if posed).")
+    tracker: str = opt("d3dpt", "Tracker for multi-reference track fields: d3dpt or dis.")
+    sizing: str = opt(
+        "adaptive",
+        "Gaussian sizes: adaptive (per output camera: sharp, closed under zoom) or fixed (--scale-px).",
+    )
+    scale_px: float = opt(0.6, "Fixed Gaussian standard deviation in source pixels (--sizing fixed).")
     opacity: float = opt(1.0, "Gaussian opacity.")
 
 

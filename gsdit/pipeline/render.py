@@ -88,7 +88,7 @@ def render(
     trajs = build_trajectories(cam_opts, clip)
     check_trajectories(clip, trajs)
     # 5. The field (and the edit).
-    field = build_field(clip, field_opts, edit)
+    field = build_field(clip, field_opts, edit, progress=progress)
 
     def extras(tmp: Path) -> None:
         if out.save_field:
@@ -108,5 +108,6 @@ def render(
         extra_outputs=extras,
         inputs=inputs,
         export_cameras=cam_opts.export_cameras,
+        sizing=field_opts.sizing,
     )
     return RenderJob(clip, field, result)

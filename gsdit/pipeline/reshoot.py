@@ -131,6 +131,7 @@ def reshoot(
     extra_outputs: Callable[[Path], None] | None = None,
     inputs: Sequence[Path] = (),
     export_cameras: Sequence[str] = (),
+    sizing: str = "adaptive",
 ) -> ReshootResult:
     """Render ``field`` along every trajectory and write the output folder described above.
 
@@ -165,6 +166,7 @@ def reshoot(
                 src_c2w=clip.c2w,
                 backend=backend,
                 on_frame=(lambda i, task=task: progress.advance(task)) if task is not None else None,
+                sizing=sizing,
             )
             cam_dir = tmp / folder
             cam_dir.mkdir()

@@ -160,12 +160,12 @@ def test_preview_shows_retiming(tmp_path):
 
 @pytest.mark.parametrize("retime", ["freeze:3", "slow:2", "reverse", "slow:2|reverse"])
 def test_render_shows_the_asked_source_frames(retime):
-    # Frame t of the clip is a flat grey of level 20·t: the rendered frame i must show source frame
-    # round(time[i]) (positions interpolate at fractional times; colours come from the nearest frame).
+    # Frame t of the clip is a flat grey of level 20·t + 10: the rendered frame i must show source time
+    # time[i] — a depth field blends the two frames around a fractional time (same depth: same surface).
     N, Hh, Ww = 6, 8, 10
     frames = np.stack([np.full((Hh, Ww, 3), 20 * t + 10, np.uint8) for t in range(N)])
     field = from_depth(frames, np.full((N, Hh, Ww), 2.0, np.float32), default_K(Ww, Hh))
     traj = make_trajectory(f"static|{retime}", N, default_K(Ww, Hh), Ww, Hh)
     video = render_field(field, traj)
-    shown = np.round((video.rgb[:, Hh // 2, Ww // 2, 0] * 255 - 10) / 20)
-    np.testing.assert_array_equal(shown, np.round(traj.time))
+    shown = (video.rgb[:, Hh // 2, Ww // 2, 0] * 255 - 10) / 20
+    np.testing.assert_allclose(shown, traj.time, atol=0.05)

@@ -1,0 +1,251 @@
+"""Multi-reference pseudo 4D fields: Gaussians from several reference frames, each surface drawn once.
+
+A field built from one reference frame (frame 0's dense 3D tracks, or frame 0 lifted and carried by the
+recorded poses) loses everything that frame does not see: content that enters later, the background a
+moving object uncovers. A multi-reference field lifts several frames r₁ … r_R, carries each through
+time by its own motion (its dense tracks forward and backward in time, or the camera poses of a static
+scene), and fuses them.
+
+**Ownership.** Every reference knows which of its Gaussians every frame k *sees* (``seen_r[k, n]``: the
+tracks of reference r say point n is visible in frame k; for a static posed scene, point n lands inside
+frame k in front of frame k's depth within 5 %). At time t the references are ranked by their distance
+in time |t − r| (ties: the earlier frame). Gaussian n of reference r is drawn at time t when it is alive
+there and no reference ranked before r sees it:
+
+    alive_fused[t, (r, n)] = alive_r[t, n]  and  not any(seen_r[r', n] for r' ranked before r at t)
+
+A surface point seen by a nearer reference is that reference's own pixel, so each surface is drawn once
+(no double layers, no z-fighting between references), and the nearest reference in time — the one whose
+colours and motion are freshest — owns it. What no nearer reference sees (uncovered background, content
+out of its frame, the far side of an occluder) comes from the farther references.
+
+**Choosing references** (:func:`choose_references`): ``auto`` starts from frame 0 and adds, greedily, the
+frame that the current set covers least (coverage = α ≥ 0.5 of the fused field rendered at that frame's
+own camera and time) until every frame is covered to ``AUTO_COVERAGE`` or ``AUTO_MAX`` references are
+used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gsdit.core.depth import valid_depth
+from gsdit.errors import InputError
+from gsdit.field.field import PseudoGaussianField
+
+__all__ = [
+    "AUTO_COVERAGE",
+    "AUTO_MAX",
+    "ReferenceField",
+    "fuse_references",
+    "parse_references",
+    "seen_by_poses",
+    "seen_by_tracks",
+    "source_coverage",
+    "choose_references",
+]
+
+AUTO_COVERAGE = 0.98  # auto stops once every frame's source camera is covered this much
+AUTO_MAX = 8  # ... or once this many references are used
+DEPTH_AGREEMENT = 0.05  # relative depth difference within which a frame "sees" a point (posed scenes)
+
+
+@dataclass(frozen=True)
+class ReferenceField:
+    """A single-reference track field and which frames see each of its Gaussians."""
+
+    field: PseudoGaussianField  # reference = r for every Gaussian
+    seen: np.ndarray  # [T, N] bool: frame k sees Gaussian n
+
+    @property
+    def frame(self) -> int:
+        return int(self.field.reference[0])
+
+
+def parse_references(spec: str | int | Sequence[int] | None, num_frames: int) -> str | list[int] | None:
+    """``auto`` → "auto"; ``N`` → N frames spread evenly from 0 to the last; ``i,j,k`` → those frames.
+
+    None or ``1`` or ``0`` alone means a single reference (returned as [0] for N=1, the list itself for
+    ``i``). Duplicates are dropped, order is kept; frames outside 0..T-1 are refused.
+    """
+    if spec is None:
+        return None
+    if isinstance(spec, str):
+        s = spec.strip().lower()
+        if s == "auto":
+            return "auto"
+        if "," in s:
+            try:
+                frames = [int(p) for p in s.split(",") if p.strip()]
+            except ValueError:
+                raise InputError(f"--references must be auto, N or frames i,j,k, got {spec!r}") from None
+        else:
+            try:
+                n = int(s)
+            except ValueError:
+                raise InputError(f"--references must be auto, N or frames i,j,k, got {spec!r}") from None
+            return _evenly(n, num_frames)
+    elif isinstance(spec, int | np.integer):
+        return _evenly(int(spec), num_frames)
+    else:
+        frames = [int(f) for f in spec]
+    if not frames:
+        raise InputError("--references lists no frame")
+    bad = [f for f in frames if not 0 <= f < num_frames]
+    if bad:
+        raise InputError(f"--references frame {bad[0]} outside the clip's 0..{num_frames - 1}")
+    return list(dict.fromkeys(frames))
+
+
+def _evenly(n: int, num_frames: int) -> list[int]:
+    if n < 1:
+        raise InputError(f"--references N must be at least 1, got {n}")
+    if n > num_frames:
+        raise InputError(f"--references {n} exceeds the clip's {num_frames} frames")
+    return sorted({int(round(x)) for x in np.linspace(0, num_frames - 1, n)})
+
+
+def seen_by_tracks(visible: np.ndarray, xy: np.ndarray, depth: np.ndarray, image_size) -> np.ndarray:
+    """[T, N]: the tracks say visible, inside the frame, with a depth > 0 (``visible`` [T, H, W] etc.)."""
+    H, W = image_size
+    T = visible.shape[0]
+    xy = xy.reshape(T, -1, 2)
+    inside = (xy[..., 0] >= 0) & (xy[..., 0] < W) & (xy[..., 1] >= 0) & (xy[..., 1] < H)
+    return visible.reshape(T, -1) & inside & valid_depth(depth.reshape(T, -1))
+
+
+def seen_by_poses(
+    field: PseudoGaussianField,
+    depth: np.ndarray,  # [T, H, W] metres (completed where possible)
+    tolerance: float = DEPTH_AGREEMENT,
+) -> np.ndarray:  # [T, N] bool
+    """Frame k sees a point of a static posed field when the point, in camera k, lands inside the image
+    in front of a valid depth and within ``tolerance`` (relative) of it."""
+    T, N = field.num_frames, field.num_gaussians
+    H, W = field.image_size
+    K = field.K
+    seen = np.zeros((T, N), bool)
+    for k in range(T):
+        p = field.positions[k]
+        z = p[:, 2]
+        ok = z > 1e-6
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = K[0, 0] * p[:, 0] / z + K[0, 2]
+            v = K[1, 1] * p[:, 1] / z + K[1, 2]
+        ok &= np.isfinite(u) & np.isfinite(v) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+        j = np.where(ok, u, 0).astype(np.int64)
+        i = np.where(ok, v, 0).astype(np.int64)
+        d = depth[k][i, j]
+        ok &= valid_depth(d) & (np.abs(z - d) <= tolerance * np.maximum(d, 1e-6))
+        if field.alive is not None:
+            ok &= field.alive[k]
+        seen[k] = ok
+    return seen
+
+
+def _rank(t: int, refs: list[int]) -> list[int]:
+    """Indices into ``refs``, nearest in time to t first (ties: the earlier frame)."""
+    return sorted(range(len(refs)), key=lambda i: (abs(t - refs[i]), refs[i]))
+
+
+def fuse_references(parts: Sequence[ReferenceField]) -> PseudoGaussianField:
+    """One field from several references under the ownership rule of the module docstring."""
+    if not parts:
+        raise InputError("fuse_references needs at least one reference")
+    first = parts[0].field
+    T = first.num_frames
+    for p in parts:
+        f = p.field
+        if f.source != "tracks" or f.reference is None or f.footprint is None:
+            raise InputError("fuse_references takes single-reference track fields (reference, footprint)")
+        if f.num_frames != T or f.image_size != first.image_size or f.colors.ndim != 2:
+            raise InputError("fuse_references: references must share frames, image size and [N,3] colours")
+        if p.seen.shape != (T, f.num_gaussians):
+            raise InputError(f"fuse_references: seen must be [{T},{f.num_gaussians}], got {p.seen.shape}")
+    if len(parts) == 1:
+        return first
+    refs = [p.frame for p in parts]
+    if len(set(refs)) != len(refs):
+        raise InputError(f"fuse_references: reference frames repeat ({refs})")
+    alive = []
+    for i, p in enumerate(parts):
+        a = np.ones((T, p.field.num_gaussians), bool) if p.field.alive is None else p.field.alive.copy()
+        for t in range(T):
+            order = _rank(t, refs)
+            for j in order[: order.index(i)]:  # the references ranked before this one at time t
+                a[t] &= ~p.seen[refs[j]]
+        alive.append(a)
+    cat = np.concatenate
+    return PseudoGaussianField(
+        positions=cat([p.field.positions for p in parts], axis=1),
+        colors=cat([p.field.colors for p in parts]),
+        scales=cat([p.field.scales for p in parts]),
+        opacities=cat([p.field.opacities for p in parts]),
+        K=first.K,
+        image_size=first.image_size,
+        source="tracks",
+        alive=cat(alive, axis=1),
+        reference=cat([p.field.reference for p in parts]),
+        footprint=cat([p.field.footprint for p in parts]),
+    )
+
+
+def source_coverage(field: PseudoGaussianField, frames: Sequence[int] | None = None) -> np.ndarray:
+    """Coverage (fraction of pixels with α ≥ 0.5) of the field rendered at each source frame's own camera
+    and time; ``frames`` default: all."""
+    from gsdit.camera import Trajectory  # noqa: PLC0415 - camera imports field's users; keep field a leaf
+    from gsdit.field.render import render_field  # noqa: PLC0415 - render imports this module's package
+
+    ks = list(range(field.num_frames)) if frames is None else [int(k) for k in frames]
+    eye = np.broadcast_to(np.eye(4), (len(ks), 4, 4)).copy()
+    out = render_field(field, Trajectory(eye, None, np.asarray(ks, float), "relative", "source"))
+    return (out.alpha >= 0.5).mean(axis=(1, 2))
+
+
+def choose_references(
+    build: Callable[[int], ReferenceField],
+    num_frames: int,
+    coverage: float = AUTO_COVERAGE,
+    max_refs: int = AUTO_MAX,
+    on_step: Callable[[list[int], np.ndarray], None] | None = None,
+) -> tuple[PseudoGaussianField, list[int], list[np.ndarray]]:
+    """Greedy ``auto``: frame 0, then the least-covered frame, until all reach ``coverage`` or ``max_refs``.
+
+    ``build(r)`` makes the reference field of frame r (tracks or poses). Returns the fused field, the
+    chosen frames and the coverage per frame after each step (for reports)."""
+    parts = [build(0)]
+    history = []
+    while True:
+        fused = fuse_references(parts)
+        cov = source_coverage(fused)
+        history.append(cov)
+        refs = [p.frame for p in parts]
+        if on_step is not None:
+            on_step(refs, cov)
+        if cov.min() >= coverage or len(parts) >= min(max_refs, num_frames):
+            return fused, refs, history
+        order = [k for k in np.argsort(cov, kind="stable") if int(k) not in refs]
+        if not order:
+            return fused, refs, history
+        parts.append(build(int(order[0])))
+
+
+def pixel_of(field: PseudoGaussianField) -> np.ndarray:  # [N, 2] int (row, col)
+    """The source pixel (row, col) of every Gaussian in its reference frame."""
+    H, W = field.image_size
+    n = np.arange(field.num_gaussians) % (H * W)
+    return np.stack([n // W, n % W], axis=-1)
+
+
+def reference_mask(field: PseudoGaussianField, mask: np.ndarray) -> np.ndarray:  # [N] bool
+    """An object mask ([T,H,W] or [H,W]) read at every Gaussian's own reference frame and pixel: the
+    Gaussians of the object in a multi-reference field (for edits)."""
+    mask = np.asarray(mask, bool)
+    rc = pixel_of(field)
+    if mask.ndim == 2:
+        return mask[rc[:, 0], rc[:, 1]]
+    ref = field.reference if field.reference is not None else np.zeros(field.num_gaussians, np.int32)
+    return mask[ref, rc[:, 0], rc[:, 1]]
