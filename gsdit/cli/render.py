@@ -10,7 +10,8 @@ import typer
 from rich.table import Table
 
 from gsdit.cli.options import grouped
-from gsdit.depth import load_depth, save_depth
+from gsdit.depth import DEFAULT_DEPTH_MODEL, load_default_depth_model, load_depth, save_depth
+from gsdit.errors import InputError
 from gsdit.io.outputs import check_output_file, check_writable_dir
 from gsdit.pipeline.demo import DemoOptions, run_demo
 from gsdit.pipeline.options import (
@@ -92,8 +93,11 @@ def generate_cmd(
 
 def depth_cmd(
     video: Path = typer.Argument(..., help="Video file or folder of frames."),
-    model: str = typer.Option(
-        ..., "--model", "-m", help="transformers depth model: local directory or hub id."
+    model: str | None = typer.Option(
+        None,
+        "--model",
+        "-m",
+        help=f"transformers depth model: local directory or hub id (default: {DEFAULT_DEPTH_MODEL}).",
     ),
     out: Path = typer.Option(
         ..., "--out", "-o", help="depth.npz / depth.npy, or a folder for 16-bit PNGs (mm)."
@@ -113,9 +117,12 @@ def depth_cmd(
         check_output_file(out, "--out", (".npz", ".npy"))
     else:
         check_writable_dir(out, "--out")
+    if not video.exists():
+        raise InputError(f"input video not found: {video}")
+    source = model if model is not None else load_default_depth_model(device=device, kind=kind)
     clip = load_source(
         ClipOptions(video=video, frames=frames, stride=stride, start=start, size=size, pattern=pattern)
     )
-    d = load_depth(model, clip, kind=kind, median_depth=median_depth, device=device, batch_size=batch_size)
+    d = load_depth(source, clip, kind=kind, median_depth=median_depth, device=device, batch_size=batch_size)
     save_depth(out, d)
     console.print(f"depth: {d.shape[0]} frames {d.shape[2]}x{d.shape[1]} written to {out}")

@@ -2,6 +2,8 @@
 
 :func:`load_depth` is the one entry point; it returns depth [T, H, W] float32 in metres, registered with the
 clip's frames (same frame selection and preprocessing), 0 where there is no measurement.
+:func:`complete_depth` fills those holes from the measured neighbours (edge-aware, :mod:`.complete`);
+:data:`DEFAULT_DEPTH_MODEL` is the model the pipeline runs when a clip has no depth at all.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gsdit.depth.complete import complete_depth
 from gsdit.depth.files import (
     PNG_DEPTH_SCALE,
     check_scale,
@@ -23,7 +26,13 @@ from gsdit.depth.files import (
     save_depth,
     select_depth_frames,
 )
-from gsdit.depth.models import DepthModel, is_model_source, model_depth_kind
+from gsdit.depth.models import (
+    DEFAULT_DEPTH_MODEL,
+    DepthModel,
+    is_model_source,
+    load_default_depth_model,
+    model_depth_kind,
+)
 from gsdit.depth.scale import (
     DEFAULT_MAX_DEPTH_RATIO,
     DEFAULT_MEDIAN_DEPTH,
@@ -40,7 +49,10 @@ from gsdit.io.preprocess import Geometry
 __all__ = [
     "load_depth",
     "save_depth",
+    "complete_depth",
     "DepthModel",
+    "DEFAULT_DEPTH_MODEL",
+    "load_default_depth_model",
     "model_depth_kind",
     "is_model_source",
     "read_depth_array",
@@ -60,7 +72,7 @@ log = logging.getLogger(__name__)
 
 
 def load_depth(
-    source: str | os.PathLike,
+    source: str | os.PathLike | DepthModel,
     clip_or_frames: Clip | np.ndarray,
     *,
     scale: float | None = None,
@@ -80,7 +92,8 @@ def load_depth(
       - a folder of 16-bit PNGs (``pattern`` default ``"*.png"``; ``scale`` metres/unit, default 0.001);
       - a ``.npy`` / ``.npz`` file in metres (times ``scale`` if given);
       - a transformers depth model: a folder with config.json, a hub id such as
-        ``"depth-anything/Depth-Anything-V2-Small-hf"``, or ``"hf:<id>"``. It runs on the clip's
+        ``"depth-anything/Depth-Anything-V2-Small-hf"``, or ``"hf:<id>"`` (or a loaded
+        :class:`DepthModel`). It runs on the clip's
         (preprocessed) frames; relative models go through the scale policy of :mod:`gsdit.depth.scale`
         (``median_depth``, ``max_depth_ratio``), ``kind`` overrides the model's kind.
 
@@ -110,10 +123,13 @@ def load_depth(
         numbers = None  # meta from elsewhere: fall back to positions
 
     # 2. A depth model runs on the frames themselves
-    if is_model_source(source):
+    if isinstance(source, DepthModel) or is_model_source(source):
         if scale is not None:
             raise InputError("scale applies to depth files, not to depth models")
-        model = DepthModel.from_pretrained(str(source), device=device, dtype=dtype, kind=kind)
+        if isinstance(source, DepthModel):
+            model = source
+        else:
+            model = DepthModel.from_pretrained(str(source), device=device, dtype=dtype, kind=kind)
         return model.predict_depth(
             np.ascontiguousarray(frames, dtype=np.uint8),
             batch_size=batch_size,

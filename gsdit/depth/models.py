@@ -37,9 +37,22 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from gsdit.depth.scale import DEFAULT_MAX_DEPTH_RATIO, DEFAULT_MEDIAN_DEPTH, DEPTH_KINDS, to_metric
 from gsdit.errors import InputError
 
-__all__ = ["DepthModel", "model_depth_kind", "is_model_source", "METRIC_MODEL_TYPES", "DISPARITY_MODEL_TYPES"]
+__all__ = [
+    "DepthModel",
+    "DEFAULT_DEPTH_MODEL",
+    "load_default_depth_model",
+    "model_depth_kind",
+    "is_model_source",
+    "METRIC_MODEL_TYPES",
+    "DISPARITY_MODEL_TYPES",
+]
 
 log = logging.getLogger(__name__)
+
+DEFAULT_DEPTH_MODEL = "depth-anything/Depth-Anything-V2-Small-hf"
+"""The depth model of a clip that has no depth of its own and no ``--depth`` (relative disparity, 25 M
+parameters, Apache-2.0; its relative output goes through :mod:`gsdit.depth.scale`). A hub id, downloaded
+once into the Hugging Face cache; offline, pass ``--depth DIR`` with a local copy of it instead."""
 
 METRIC_MODEL_TYPES = frozenset({"zoedepth", "glpn", "prompt_depth_anything"})
 DISPARITY_MODEL_TYPES = frozenset({"dpt"})
@@ -114,6 +127,24 @@ def _device(device: str | None) -> str:
     if device in (None, "auto"):
         return "cuda" if torch.cuda.is_available() else "cpu"
     return str(device)
+
+
+def load_default_depth_model(device: str | None = "cpu", dtype=None, kind: str = "auto") -> DepthModel:
+    """:data:`DEFAULT_DEPTH_MODEL`, loaded (from the hub cache, or downloaded), or one InputError line that
+    says how to run without the hub. Callers load it before any heavy work, so offline fails first."""
+    name = DEFAULT_DEPTH_MODEL
+    log.info("no depth given: using the default depth model %s", name)
+    try:
+        return DepthModel.from_pretrained(name, device=device, dtype=dtype, kind=kind)
+    except InputError as e:
+        reason = str(e).removeprefix(f"cannot load depth model '{name}': ")
+        reason = reason.replace(" (offline? the model is neither a local folder nor in the hub cache)", "")
+        reason = reason.rstrip(".")
+        raise InputError(
+            f"no depth given and the default depth model {name} is not available offline ({reason}): "
+            f"pass --depth DIR (a local copy of that model, `huggingface-cli download {name} --local-dir "
+            "DIR`) or depth files (.npy/.npz [T,H,W] metres, a folder of 16-bit PNGs)"
+        ) from None
 
 
 class DepthModel:

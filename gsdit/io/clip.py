@@ -15,6 +15,9 @@ __all__ = ["Clip"]
 class Clip:
     """A video with its camera (and, where known, depth, poses and object masks).
 
+    ``depth_completed`` marks the pixels whose depth was filled in from their neighbours
+    (:func:`gsdit.depth.complete_depth`) rather than measured or predicted.
+
     Shapes: T frames, H×W pixels. Conventions as in DESIGN.md: OpenCV camera axes, continuous pixel
     coordinates (pixel centres at +0.5), metric z-depth with 0/non-finite meaning "no measurement".
 
@@ -27,6 +30,7 @@ class Clip:
     K: np.ndarray  # [3, 3] float64 intrinsics of every frame
     c2w: np.ndarray | None = None  # [T, 4, 4] float64 camera-to-world, when the clip is posed
     depth: np.ndarray | None = None  # [T, H, W] float32 metres
+    depth_completed: np.ndarray | None = None  # [T, H, W] bool: depth filled in, not measured
     masks: np.ndarray | None = None  # [T, H, W] bool object mask (for edits), or int32 object ids
     name: str = "clip"
     meta: dict = field(default_factory=dict)
@@ -49,6 +53,14 @@ class Clip:
             object.__setattr__(self, "depth", np.asarray(self.depth, dtype=np.float32))
             if self.depth.shape != (T, H, W):
                 raise InputError(f"depth must be [{T},{H},{W}] to match the frames, got {self.depth.shape}")
+        if self.depth_completed is not None:
+            if self.depth is None:
+                raise InputError("depth_completed needs the depth it describes")
+            if self.depth_completed.shape != (T, H, W) or self.depth_completed.dtype != np.bool_:
+                raise InputError(
+                    f"depth_completed must be bool [{T},{H},{W}] to match the frames, got "
+                    f"{self.depth_completed.dtype} {self.depth_completed.shape}"
+                )
         if self.masks is not None and self.masks.shape != (T, H, W):
             raise InputError(f"masks must be [{T},{H},{W}] to match the frames, got {self.masks.shape}")
 

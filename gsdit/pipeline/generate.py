@@ -19,12 +19,14 @@ from gsdit.pipeline.options import (
     ClipOptions,
     DepthOptions,
     EditOptions,
+    FieldFrom,
     FieldOptions,
     GenerateOptions,
     OutputOptions,
 )
 from gsdit.pipeline.outputs import record_outputs
 from gsdit.pipeline.render import RenderJob, render
+from gsdit.pipeline.source import default_depth_model
 
 __all__ = ["GenerateOptions", "check_generate_options", "check_generate_clip", "generate"]
 
@@ -63,8 +65,10 @@ def generate(
     progress=None,  # a rich.progress.Progress, or None
 ) -> RenderJob:
     """Render every camera, then write ``generated.mp4`` beside each ``guidance.mp4`` and a contact sheet."""
-    # 1. Options, then the weights: a missing checkpoint fails before minutes of rendering.
+    # 1. Options, the default depth model where needed, then the weights: a missing checkpoint (or depth
+    # model, offline) fails before minutes of rendering.
     source = check_generate_options(gen)
+    depth_model = default_depth_model(clip_opts, depth_opts, field_opts.field_from is FieldFrom.depth)
     pipe = load_pipeline(
         source,
         device=gen.device,
@@ -83,6 +87,7 @@ def generate(
         out,
         progress=progress,
         check_clip=check_generate_clip,
+        depth_model=depth_model,
     )
     clip, result = job.clip, job.result
     # 3. GS-DiT on every camera, written next to its guidance video.

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 
+from gsdit.depth.models import DEFAULT_DEPTH_MODEL
+
 __all__ = [
     "FieldFrom",
     "Backend",
@@ -77,14 +79,22 @@ class ClipOptions:
 
 @dataclass(frozen=True)
 class DepthOptions:
-    """Where the clip's metric depth comes from (an RGB-D folder brings its own)."""
+    """Where the clip's metric depth comes from (an RGB-D folder brings its own; without either, the default
+    depth model :data:`gsdit.depth.DEFAULT_DEPTH_MODEL`), and whether its holes are filled."""
 
     depth: str | None = opt(
-        None, "Depth: .npy/.npz [T,H,W] metres, a folder of 16-bit PNGs, or a transformers model dir/id."
+        None,
+        "Depth: .npy/.npz [T,H,W] metres, a folder of 16-bit PNGs, or a transformers model dir/id "
+        f"(default, when the clip has no depth of its own: {DEFAULT_DEPTH_MODEL}).",
     )
     depth_scale: float | None = opt(None, "Metres per depth unit (16-bit PNG default: 0.001).")
     depth_pattern: str | None = opt(None, "Glob for depth files in a folder (default *.png).")
     median_depth: float = opt(2.0, "Median depth (m) of frame 0 for relative depth models.")
+    complete_depth: bool = opt(
+        True,
+        "Fill pixels without a depth measurement from their neighbours (edge-aware); "
+        "--no-complete-depth keeps them empty.",
+    )
 
 
 @dataclass(frozen=True)

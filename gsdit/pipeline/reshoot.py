@@ -9,7 +9,7 @@ Output folder layout (every file written atomically; the folder appears whole at
     OUT/<camera>/<file of FORMAT>  the same camera for other tools (``export_cameras``: transforms.json, ...)
     OUT/contact_sheet.png          the input and every camera at the first, middle and last frame
     OUT/cameras.png                the camera paths and frustums
-    OUT/summary.json               what was run: cameras, sizes, coverage, timings
+    OUT/summary.json               what was run: cameras, sizes, coverage, timings, depth completion
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import numpy as np
 
 from gsdit.camera import Trajectory, preview_trajectory, save_trajectory, validate_trajectory
 from gsdit.camera.formats import ExportContext, formats, get_format, write_cameras
+from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
 from gsdit.field import PseudoGaussianField, RenderedVideo, render_field
 from gsdit.io.clip import Clip
@@ -43,6 +44,7 @@ __all__ = [
     "export_filename",
     "CAMERA_FILES",
     "write_camera_files",
+    "depth_summary",
 ]
 
 log = logging.getLogger(__name__)
@@ -108,6 +110,15 @@ def write_camera_files(
     write_video(folder / "guidance.mp4", video.rgb_uint8(), fps, crf=crf)
     write_video(folder / "mask.mp4", video.mask_uint8(), fps, crf=crf)
     save_trajectory(traj, folder / "trajectory.json")
+
+
+def depth_summary(clip: Clip) -> dict | None:
+    """The ``depth`` entry of summary.json: the fraction of pixels completed (filled in from neighbours,
+    :func:`gsdit.depth.complete_depth`) and the fraction still without depth; None without depth."""
+    if clip.depth is None:
+        return None
+    completed = 0.0 if clip.depth_completed is None else float(clip.depth_completed.mean())
+    return {"completed_fraction": completed, "missing_fraction": float((~valid_depth(clip.depth)).mean())}
 
 
 def check_trajectories(clip: Clip, trajectories: Sequence[Trajectory]) -> None:
@@ -204,6 +215,7 @@ def reshoot(
                 "fps": clip.fps,
                 "K": clip.K.tolist(),
             },
+            "depth": depth_summary(clip),
             "field": {"source": field.source, "gaussians": field.num_gaussians},
             "backend": backend,
             "cameras": summary_cams,

@@ -1,14 +1,22 @@
 """Loading what a command works on: the clip (video, frame folder or RGB-D folder), its depth, poses and
-an edit mask. Every function returns a new, checked :class:`~gsdit.io.clip.Clip` (clips are frozen)."""
+an edit mask. Every function returns a new, checked :class:`~gsdit.io.clip.Clip` (clips are frozen).
+
+Depth, in order: ``--depth`` (files or a model); else the clip's own (an RGB-D folder's sensor depth); else,
+where the command needs depth, :data:`~gsdit.depth.DEFAULT_DEPTH_MODEL`, loaded by
+:func:`default_depth_model` before any heavy work (offline it fails there, in one line). Then, unless
+``--no-complete-depth``, the pixels without a value are filled by :func:`gsdit.depth.complete_depth` and
+marked in ``clip.depth_completed``.
+"""
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 
 from gsdit.core.depth import valid_depth
-from gsdit.depth import load_depth
+from gsdit.depth import DepthModel, complete_depth, load_default_depth_model, load_depth
 from gsdit.errors import InputError
 from gsdit.io.clip import Clip
 from gsdit.io.frames import masks_for_clip
@@ -17,15 +25,45 @@ from gsdit.io.video import load_clip
 from gsdit.pipeline.options import ClipOptions, DepthOptions
 from gsdit.pipeline.sizes import parse_size
 
-__all__ = ["load_source", "with_depth", "with_poses", "load_edit_mask", "input_paths"]
+__all__ = [
+    "load_source",
+    "brings_own_depth",
+    "default_depth_model",
+    "with_depth",
+    "with_poses",
+    "load_edit_mask",
+    "input_paths",
+]
+
+log = logging.getLogger(__name__)
+
+
+def _video(opts: ClipOptions) -> Path:
+    video = Path(opts.video)
+    if not video.exists():
+        raise InputError(f"input video not found: {video}")
+    return video
+
+
+def brings_own_depth(opts: ClipOptions) -> bool:
+    """True when :func:`load_source` reads ``opts.video`` as an RGB-D folder, with its sensor depth."""
+    return is_rgbd_folder(_video(opts)) and opts.pattern is None
+
+
+def default_depth_model(
+    clip_opts: ClipOptions, depth_opts: DepthOptions, needs_depth: bool = True, device: str | None = None
+) -> DepthModel | None:
+    """The default depth model (:func:`gsdit.depth.load_default_depth_model`) when the command needs depth
+    and neither ``--depth`` nor the clip gives it; else None. Call it before any heavy work."""
+    if depth_opts.depth is not None or not needs_depth or brings_own_depth(clip_opts):
+        return None
+    return load_default_depth_model(device=device or "cpu")
 
 
 def load_source(opts: ClipOptions) -> Clip:
     """A clip from a video, a frame folder or a posed RGB-D folder (with its sensor depth and poses)."""
-    video = Path(opts.video)
-    if not video.exists():
-        raise InputError(f"input video not found: {video}")
-    if is_rgbd_folder(video) and opts.pattern is None:
+    video = _video(opts)
+    if brings_own_depth(opts):
         if opts.size is not None:
             raise InputError(
                 "--size is not supported for RGB-D folders (their depth and K are used as recorded)"
@@ -45,28 +83,49 @@ def load_source(opts: ClipOptions) -> Clip:
     )
 
 
-def with_depth(clip: Clip, opts: DepthOptions, progress: bool = True, device: str | None = None) -> Clip:
-    """The clip with the depth of ``opts.depth`` (files or a depth model); unchanged without one."""
-    if opts.depth is None:
-        return clip
+def with_depth(
+    clip: Clip,
+    opts: DepthOptions,
+    progress: bool = True,
+    device: str | None = None,
+    model: DepthModel | None = None,
+) -> Clip:
+    """The clip with its depth (module docstring): ``opts.depth`` (files or a depth model), else the clip's
+    own, else ``model`` (from :func:`default_depth_model`); completed unless ``opts.complete_depth`` is off.
+    Unchanged without any."""
     extra = {} if device is None else {"device": device}
-    depth = load_depth(
-        opts.depth,
-        clip,
-        scale=opts.depth_scale,
-        pattern=opts.depth_pattern,
-        median_depth=opts.median_depth,
-        progress=progress,
-        **extra,
-    )
-    if np.shape(depth) != (clip.num_frames, clip.height, clip.width):
-        raise InputError(
-            f"--depth {opts.depth} is {np.shape(depth)}, "
-            f"the clip is {(clip.num_frames, clip.height, clip.width)}"
+    if opts.depth is not None:
+        depth = load_depth(
+            opts.depth,
+            clip,
+            scale=opts.depth_scale,
+            pattern=opts.depth_pattern,
+            median_depth=opts.median_depth,
+            progress=progress,
+            **extra,
         )
-    if not valid_depth(depth).any():
-        raise InputError(f"--depth {opts.depth} has no valid value (all zero or non-finite)")
-    return clip.with_(depth=depth)
+        what = f"--depth {opts.depth}"
+    elif clip.depth is None and model is not None:
+        depth = load_depth(model, clip, median_depth=opts.median_depth, progress=progress)
+        what = f"the depth of {model.name}"
+    else:
+        depth, what = clip.depth, None
+    if depth is None:
+        return clip
+    if what is not None:
+        if np.shape(depth) != (clip.num_frames, clip.height, clip.width):
+            raise InputError(
+                f"{what} is {np.shape(depth)}, the clip is {(clip.num_frames, clip.height, clip.width)}"
+            )
+        if not valid_depth(depth).any():
+            raise InputError(f"{what} has no valid value (all zero or non-finite)")
+    completed = None
+    if opts.complete_depth:
+        depth, completed = complete_depth(depth)
+        if completed.any():
+            pct = 100 * completed.mean()
+            log.info("depth: %.1f %% of the pixels had no value; completed from their neighbours", pct)
+    return clip.with_(depth=depth, depth_completed=completed)
 
 
 def with_poses(clip: Clip, poses: Path | None) -> Clip:

@@ -18,7 +18,7 @@ from gsdit.io.outputs import check_output_file
 from gsdit.io.tracks import save_tracks
 from gsdit.pipeline.options import ClipOptions, DepthOptions, opt
 from gsdit.pipeline.sizes import check_frames
-from gsdit.pipeline.source import load_source, with_depth
+from gsdit.pipeline.source import default_depth_model, load_source, with_depth
 from gsdit.tracking import available_methods, make_tracker
 from gsdit.tracking.visualize import write_track_video
 from gsdit.utils.devices import check_device
@@ -118,18 +118,20 @@ def track_clip(
 ) -> TrackResult:
     """Track every pixel of the query frame through the clip and write ``tracks.npz`` (+ a video).
 
-    d3dpt needs depth (``--depth``, or the sensor depth of an RGB-D folder); dis and init use 1 m without it.
+    d3dpt needs depth (``--depth``, the sensor depth of an RGB-D folder, or else the default depth model
+    :data:`gsdit.depth.DEFAULT_DEPTH_MODEL`); dis and init use 1 m without it.
     """
     # 1. Arguments that need no file: method, its options, output paths; then the weights.
     check_frames(clip_opts.frames)
     vis = check_track_options(opts)
     predictor = _predictor(opts) if opts.method == "d3dpt" else None
+    model = default_depth_model(clip_opts, depth_opts, opts.method == "d3dpt", device=opts.device)
     # 2. The clip and its depth, as `gsdit render` loads them.
     clip = load_source(clip_opts)
     T = clip.num_frames
     if not 0 <= opts.query_frame < T:
         raise InputError(f"--query-frame {opts.query_frame} outside 0..{T - 1} (the clip has {T} frames)")
-    clip = with_depth(clip, depth_opts, progress=progress is not None, device=opts.device)
+    clip = with_depth(clip, depth_opts, progress=progress is not None, device=opts.device, model=model)
     if opts.method == "d3dpt" and clip.depth is None:
         raise InputError("method d3dpt needs depth: pass --depth (a file, a PNG folder or a depth model)")
     # 3. Track, draw, and write both files only once everything has succeeded.

@@ -31,10 +31,10 @@ from gsdit.errors import InputError
 from gsdit.field import PseudoGaussianField, load_field
 from gsdit.io.rgbd import load_poses
 from gsdit.pipeline.field import build_field, check_field_options
-from gsdit.pipeline.options import ClipOptions, DepthOptions, FieldOptions
+from gsdit.pipeline.options import ClipOptions, DepthOptions, FieldFrom, FieldOptions
 from gsdit.pipeline.outputs import MANIFEST, check_output_dir, manifest_files
 from gsdit.pipeline.sizes import check_frames
-from gsdit.pipeline.source import input_paths, load_source, with_depth, with_poses
+from gsdit.pipeline.source import default_depth_model, input_paths, load_source, with_depth, with_poses
 
 __all__ = ["ViewSource", "load_view_source", "is_output_folder", "output_cameras"]
 
@@ -127,8 +127,9 @@ def _drop_unplaceable(src: ViewSource) -> None:
 
 
 def _clip_field(clip_opts: ClipOptions, depth: DepthOptions, fld: FieldOptions):
+    model = default_depth_model(clip_opts, depth, fld.field_from is FieldFrom.depth)
     clip = with_poses(load_source(clip_opts), fld.poses)
-    clip = with_depth(clip, depth, progress=False)
+    clip = with_depth(clip, depth, progress=False, model=model)
     return clip, build_field(clip, fld)
 
 

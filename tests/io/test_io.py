@@ -414,3 +414,20 @@ def test_frame_numbers_and_matching(tmp_path):
     assert match_frame_files(plain[:2], "mask", "m", numbers=[1, 3], positions=[1, 3]) == plain[:2]
     with pytest.raises(InputError, match="mask folder m has 3 files, the clip has 2 frames"):
         match_frame_files(plain[:3], "mask", "m", numbers=[1, 3], positions=[1, 3])
+
+
+def test_clip_depth_completed_is_checked():
+    from gsdit.io.clip import Clip
+
+    frames = np.zeros((2, 4, 5, 3), np.uint8)
+    K = np.eye(3)
+    depth = np.ones((2, 4, 5), np.float32)
+    clip = Clip(frames=frames, fps=8.0, K=K, depth=depth, depth_completed=np.zeros((2, 4, 5), bool))
+    assert clip.depth_completed.shape == (2, 4, 5)
+    assert clip.with_(depth_completed=None).depth_completed is None
+    with pytest.raises(InputError, match="depth_completed must be bool"):
+        clip.with_(depth_completed=np.zeros((2, 4, 4), bool))
+    with pytest.raises(InputError, match="depth_completed must be bool"):
+        clip.with_(depth_completed=np.zeros((2, 4, 5), np.float32))
+    with pytest.raises(InputError, match="needs the depth"):
+        Clip(frames=frames, fps=8.0, K=K, depth_completed=np.zeros((2, 4, 5), bool))
