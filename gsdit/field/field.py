@@ -5,7 +5,7 @@ GS-DiT §3.2 builds the guidance of its video model from a "pseudo 4D Gaussian f
 constant scale and opacity and the colour of their source pixel. Rendering the field from a new camera
 gives a video with the right geometry but with holes and stretching artefacts, which GS-DiT repairs.
 
-Layout (and the ``field.npz`` file format of DESIGN.md): T frames, N Gaussians,
+Layout (the arrays of the DESIGN.md ``field.npz``): T frames, N Gaussians,
 
     positions  [T, N, 3] float32   centre of Gaussian n in camera-t coordinates (OpenCV axes)
     colors     [N, 3] or [T, N, 3] float32 in [0, 1]
@@ -23,6 +23,13 @@ Layout (and the ``field.npz`` file format of DESIGN.md): T frames, N Gaussians,
 Depth fields need neither: Gaussian n is pixel n of frame t at every t, and its footprint at time t is
 z_t / f. The footprint is what the renderer's ``sizing="adaptive"`` (:mod:`gsdit.field.sizing`) needs to
 size every Gaussian for the camera it is drawn in; ``scales`` are the fixed sizes of ``sizing="fixed"``.
+
+Files: :func:`save_field` writes the compact ``field.npz`` of :mod:`gsdit.field.storage` by default
+(``format="gsdit-field"``, version 2; about a fifth of the layout above): only alive entries are stored,
+so positions (and [T,N,3] colours) of entries that are not alive read back as 0; alive positions come back
+within 1/64 px of reprojection through K and 0.05 % of depth, everything else exactly (uint8-derived
+colours included). ``save_field(..., compact=False)`` writes the arrays above as they are (float32);
+:func:`load_field` reads both.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gsdit.errors import InputError
+from gsdit.field import storage
 from gsdit.io.atomic import atomic_path
 from gsdit.io.npz import read_npz
 
@@ -212,20 +220,30 @@ class PseudoGaussianField:
         return replace(self, positions=positions)
 
 
-def save_field(field: PseudoGaussianField, path: str | os.PathLike, compress: bool = False) -> None:
-    """Write ``field.npz`` (DESIGN.md) atomically."""
-    arrays = dict(
-        positions=field.positions,
-        colors=field.colors,
-        scales=field.scales,
-        opacities=field.opacities,
-        K=field.K,
-        image_size=np.asarray(field.image_size, dtype=np.int64),
-        source=np.asarray(field.source),
-    )
-    for key in ("alive", "reference", "footprint"):
-        if getattr(field, key) is not None:
-            arrays[key] = getattr(field, key)
+def save_field(
+    field: PseudoGaussianField, path: str | os.PathLike, compress: bool = False, compact: bool = True
+) -> None:
+    """Write ``field.npz`` atomically: by default the compact file of :mod:`gsdit.field.storage`
+    (``format="gsdit-field"``, version 2: only alive entries, positions as a projection through K; 41 MB
+    instead of 202 MB for 49 frames of 320×512). Positions, and [T,N,3] colours, of entries that are not
+    alive are not stored and load back as 0; alive positions come back within 1/64 px of reprojection and
+    0.05 % of depth, uint8 colours exactly. ``compact=False`` writes the DESIGN.md arrays (float32, exact)
+    for tools that read those; :func:`load_field` reads both. ``compress`` zips the arrays (slower)."""
+    if compact:
+        arrays = storage.encode_field(field)
+    else:
+        arrays = dict(
+            positions=field.positions,
+            colors=field.colors,
+            scales=field.scales,
+            opacities=field.opacities,
+            K=field.K,
+            image_size=np.asarray(field.image_size, dtype=np.int64),
+            source=np.asarray(field.source),
+        )
+        for key in ("alive", "reference", "footprint"):
+            if getattr(field, key) is not None:
+                arrays[key] = getattr(field, key)
     with atomic_path(path) as tmp:
         (np.savez_compressed if compress else np.savez)(tmp, **arrays)
 
@@ -237,11 +255,16 @@ def _image_size(a: np.ndarray, path) -> tuple[int, int]:
 
 
 def load_field(path: str | os.PathLike) -> PseudoGaussianField:
-    """Read ``field.npz`` (no pickles); a missing key, a wrong shape or a non-finite value raises
-    :class:`InputError` naming the file."""
-    required = {"positions", "colors", "scales", "opacities", "K", "image_size", "source"}
-    z = read_npz(path, required, "field.npz")
+    """Read ``field.npz``, compact (:mod:`gsdit.field.storage`) or in the DESIGN.md layout (no pickles);
+    a missing key, a wrong shape, a non-finite value or a corrupt compact file raises :class:`InputError`
+    naming the file."""
+    z = read_npz(path, set(), "field.npz")
     try:
+        if storage.is_compact(z):
+            return PseudoGaussianField(**storage.decode_field(z, path))
+        missing = {"positions", "colors", "scales", "opacities", "K", "image_size", "source"} - set(z)
+        if missing:
+            raise InputError(f"{path}: not a field.npz file (missing {', '.join(sorted(missing))})")
         return PseudoGaussianField(
             positions=z["positions"],
             colors=z["colors"],

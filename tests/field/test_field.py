@@ -113,7 +113,7 @@ def test_rigid_edit_rotates_about_centroid_and_ramps():
 def test_field_npz_round_trip(tmp_path):
     rng = np.random.default_rng(4)
     f = from_depth(_frames(rng), rng.uniform(1, 2, size=(T, H, W)).astype(np.float32), K)
-    save_field(f, tmp_path / "field.npz")
+    save_field(f, tmp_path / "field.npz", compact=False)  # the DESIGN.md layout, exact
     g = load_field(tmp_path / "field.npz")
     for name in ("positions", "colors", "scales", "opacities", "K", "alive"):
         np.testing.assert_array_equal(getattr(g, name), getattr(f, name))

@@ -220,7 +220,103 @@ def test_fieldnpz_object_array(tmp_path):
 
 
 def test_fieldnpz_round_trip_still_loads(tmp_path):
-    """A field written by save_field loads back unchanged (clean before)."""
+    """A field written by save_field loads back (clean before): exactly in the DESIGN.md layout, within the
+    compact file's tolerance (0.05 % of depth) by default."""
+    save_field(_field(), tmp_path / "field.npz", compact=False)
+    np.testing.assert_array_equal(load_field(tmp_path / "field.npz").positions, _field().positions)
     save_field(_field(), tmp_path / "field.npz")
     g = load_field(tmp_path / "field.npz")
-    np.testing.assert_array_equal(g.positions, _field().positions)
+    np.testing.assert_allclose(g.positions, _field().positions, rtol=5e-4, atol=1e-6)
+    np.testing.assert_array_equal(g.alive, _field().alive)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Compact field.npz (gsdit.field.storage)
+# ----------------------------------------------------------------------------------------------------
+def _compact_arrays(tmp_path) -> dict:
+    """The arrays of a compact file of a track field that moves (so it has a displacement array)."""
+    tracks = _tracks()
+    xy = tracks.xy.copy()
+    xy[1:] += 2.5
+    save_field(from_tracks(_tracks(xy=xy), _frames()), tmp_path / "good.npz")
+    with np.load(tmp_path / "good.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+def _corrupt(arrays: dict, case: str) -> dict:
+    a = dict(arrays)
+    M = a["w"].shape[0]
+    if case == "version":
+        a["version"] = np.asarray(3)
+    elif case == "format":
+        a["format"] = np.asarray("other-field")
+    elif case == "truncated w":
+        a["w"] = a["w"][: M // 2]
+    elif case == "truncated disp":
+        a["disp"] = a["disp"][:-1]
+    elif case == "alive bits":
+        a["alive_bits"] = a["alive_bits"][:-3]
+    elif case == "alive count":
+        a["alive_bits"] = a["alive_bits"].copy()
+        a["alive_bits"][0] = 0  # fewer alive entries than w and disp hold
+    elif case == "negative shape":
+        a["shape"] = np.asarray([-T, H * W])
+    elif case == "oversized shape":
+        a["shape"] = np.asarray([T, 10**9])
+    elif case == "negative exact_index":
+        a["exact_index"] = np.asarray([-1])
+        a["exact_positions"] = np.zeros((1, 3), np.float32)
+    elif case == "oversized exact_index":
+        a["exact_index"] = np.asarray([M])
+        a["exact_positions"] = np.zeros((1, 3), np.float32)
+    elif case == "exact_positions length":
+        a["exact_positions"] = np.zeros((4, 3), np.float32)
+    elif case == "negative reference":
+        a["reference"] = np.full(H * W, -2, np.int16)
+    elif case == "negative depth":
+        a["w"] = -a["w"]
+    elif case == "colors length":
+        a["colors"] = a["colors"][:-1]
+    elif case == "object colors":
+        a["colors"] = np.array([{"a": 1}], dtype=object)
+    return a
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("version", "version 3"),
+        ("format", "not a gsdit-field"),
+        ("truncated w", "field w"),
+        ("truncated disp", "field disp"),
+        ("alive bits", "alive_bits"),
+        ("alive count", "field w"),
+        ("negative shape", "shape"),
+        ("oversized shape", "alive_bits"),
+        ("negative exact_index", "exact_index"),
+        ("oversized exact_index", "exact_index"),
+        ("exact_positions length", "exact_positions"),
+        ("negative reference", "reference"),
+        ("negative depth", "depths"),
+        ("colors length", "colors"),
+        ("object colors", "field.npz"),
+    ],
+)
+def test_compact_fieldnpz_corrupt(tmp_path, case, message):
+    """A compact field.npz of another version, with arrays shorter than the packed alive count says, or
+    with negative/oversized values (new format): one InputError naming the file."""
+    path = tmp_path / "field.npz"
+    np.savez(path, **_corrupt(_compact_arrays(tmp_path), case))
+    with pytest.raises(InputError, match=message) as e:
+        load_field(path)
+    assert str(e.value).startswith(f"{path}: ")
+
+
+def test_compact_fieldnpz_truncated_file(tmp_path):
+    """A compact field.npz cut short (an interrupted copy): InputError naming it (new format)."""
+    path = tmp_path / "field.npz"
+    _compact_arrays(tmp_path)
+    data = (tmp_path / "good.npz").read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputError, match="field.npz"):
+        load_field(path)
