@@ -16,7 +16,7 @@ import numpy as np
 from gsdit.field.field import PseudoGaussianField
 from gsdit.io.atomic import atomic_path
 
-__all__ = ["export_ply", "read_ply", "SH_C0"]
+__all__ = ["export_ply", "write_ply", "read_ply", "SH_C0", "PLY_PROPERTIES"]
 
 SH_C0 = 0.28209479177387814
 _PROPS = ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2", "opacity"] + [
@@ -28,20 +28,33 @@ _PROPS = ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2", "opacit
     "rot_2",
     "rot_3",
 ]
+PLY_PROPERTIES = tuple(_PROPS)  # the vertex properties of every file, in order (all float32)
 
 
 def export_ply(field: PseudoGaussianField, path: str | os.PathLike, t: int = 0) -> int:
     """Write the Gaussians alive at frame ``t``; returns how many were written."""
     g = field.frame(t)
-    M = g.means.shape[0]
-    scales = g.scales if g.scales.ndim == 2 else np.repeat(g.scales[:, None], 3, axis=1)
-    o = np.clip(g.opacities, 1e-6, 1 - 1e-6)
+    return write_ply(path, g.means, g.colors, g.opacities, g.scales)
+
+
+def write_ply(
+    path: str | os.PathLike,
+    means: np.ndarray,  # [M, 3]
+    colors: np.ndarray,  # [M, 3] in [0, 1]
+    opacities: np.ndarray,  # [M] in (0, 1]
+    scales: np.ndarray,  # [M] or [M, 3] standard deviations
+    rotation: np.ndarray | None = None,  # [4] unit quaternion (w, x, y, z) of every Gaussian; None: identity
+) -> int:
+    """Write M Gaussians as a 3DGS .ply (atomically); returns M."""
+    M = means.shape[0]
+    scales = scales if scales.ndim == 2 else np.repeat(scales[:, None], 3, axis=1)
+    o = np.clip(opacities, 1e-6, 1 - 1e-6)
     data = np.zeros((M, len(_PROPS)), dtype=np.float32)
-    data[:, 0:3] = g.means
-    data[:, 6:9] = (g.colors - 0.5) / SH_C0
+    data[:, 0:3] = means
+    data[:, 6:9] = (colors - 0.5) / SH_C0
     data[:, 9] = np.log(o / (1 - o))
     data[:, 10:13] = np.log(np.maximum(scales, 1e-12))
-    data[:, 13] = 1.0  # identity rotation (w, x, y, z)
+    data[:, 13:17] = [1.0, 0.0, 0.0, 0.0] if rotation is None else rotation
     header = "\n".join(
         ["ply", "format binary_little_endian 1.0", f"element vertex {M}"]
         + [f"property float {p}" for p in _PROPS]

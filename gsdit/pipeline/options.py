@@ -142,7 +142,13 @@ class OutputOptions:
 
     out: Path = opt(..., "Output folder.", "--out", "-o")
     save_field: bool = opt(False, "Also write field.npz.", "--save-field")
-    ply: bool = opt(False, "Also write the field at frame 0 as a 3DGS .ply.", "--ply")
+    ply: bool = opt(False, "Also write the field at frame 0 as a 3DGS .ply (field_t0.ply).", "--ply")
+    ply_sequence: bool = opt(
+        False,
+        "Also write every frame of the field as a 3DGS .ply: field_ply/frame_00000.ply ... and "
+        "field_ply/index.json (world coordinates for a posed clip).",
+        "--ply-sequence",
+    )
     backend: Backend = opt(Backend.auto, "Rasterizer backend.")
     overwrite: bool = opt(False, OVERWRITE_HELP)
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from gsdit.field import PseudoGaussianField, export_ply, save_field
+from gsdit.field import PseudoGaussianField, export_ply, export_ply_sequence, save_field
 from gsdit.io.clip import Clip
 from gsdit.pipeline.field import build_field, check_field_options, prepare_edit
 from gsdit.pipeline.options import (
@@ -95,6 +95,9 @@ def render(
             save_field(field, tmp / "field.npz")
         if out.ply:
             export_ply(field, tmp / "field_t0.ply", t=0)
+        if out.ply_sequence:
+            posed = clip.c2w is not None and len(clip.c2w) == field.num_frames
+            export_ply_sequence(field, tmp / "field_ply", c2w=clip.c2w if posed else None, fps=clip.fps)
 
     # 6. Render every camera and write the output folder.
     result = reshoot(
