@@ -91,6 +91,9 @@ def novel_view(
     ),
     size: int = typer.Option(256, "--size", help="Synth: square frame size (benchmark: 256)."),
     backend: str = typer.Option("auto", "--backend", help="Rasterizer backend."),
+    references: str | None = typer.Option(
+        None, "--references", help="Multi-reference field: auto, N or frames i,j,k (synth: with --tracks)."
+    ),
 ) -> None:
     """Render the pseudo 4D Gaussian field into ground-truth novel views and score PSNR / SSIM / LPIPS."""
     if data == "synth" and path is not None:
@@ -110,5 +113,6 @@ def novel_view(
             progress=progress,
             frames=BENCHMARK_SYNTH_FRAMES if frames is None else frames,
             size=size,
+            references=references,
         )
     _finish(report, json_out, plot)

@@ -9,6 +9,9 @@
 - ``rgbd``: frame 0 lifted with its sensor depth (:func:`gsdit.field.from_reference_frame`) and rendered
   into the real cameras of the recording (a global trajectory of the clip's poses); each real frame is
   the ground truth.
+- ``references`` (``--references auto|N|i,j,k``): a multi-reference field (:mod:`gsdit.field.multi`)
+  instead — synth: references carried by dense tracks (``--tracks``, ground truth by default); rgbd:
+  references carried by the recorded poses, the sensor depth completed (:func:`gsdit.depth.complete_depth`).
 
 LPIPS is reported only when the ``lpips`` package and its weights are present; otherwise the report says
 ``"unavailable"`` with the reason, never a stand-in number.
@@ -25,11 +28,20 @@ import numpy as np
 
 from gsdit.camera import ARCBALL_DIRECTIONS, Trajectory, arcball
 from gsdit.core.seeds import BENCHMARK_SYNTH_FRAMES, BENCHMARK_SYNTH_SIZE
+from gsdit.depth.complete import complete_depth
 from gsdit.errors import InputError
 from gsdit.eval.image import SSIM_RADIUS, LPIPSUnavailable, lpips_distance, psnr, ssim_map
 from gsdit.eval.report import NovelViewReport
 from gsdit.eval.videos import check_rgbd_folder, check_synth_shape, synth_seeds
 from gsdit.field import from_depth, from_reference_frame, from_tracks, render_field
+from gsdit.field.multi import (
+    ReferenceField,
+    choose_references,
+    fuse_references,
+    parse_references,
+    seen_by_poses,
+    seen_by_tracks,
+)
 from gsdit.io.rgbd import load_rgbd_folder
 from gsdit.render.rasterize import BACKENDS, gsplat_available
 from gsdit.synth.dataset import sequence_scene
@@ -95,18 +107,41 @@ def _curves(per_frame: list[list[dict[str, float]]]) -> dict[str, list[float]]:
     return {k: [_finite_mean([run[t][k] for run in per_frame]) for t in range(T)] for k in keys}
 
 
-def _synth_field(kind: str, tracks_method: str, render, scene, K):
+def _multi(references, build, T):
+    spec = parse_references(references, T)
+    if spec == "auto":
+        fld, refs, _ = choose_references(build, T)
+        return fld, refs
+    return fuse_references([build(r) for r in spec]), list(spec)
+
+
+def _synth_field(kind: str, tracks_method: str, render, scene, K, references=None):
+    if references is not None:
+
+        def build(r: int) -> ReferenceField:
+            if tracks_method == "gt":
+                tr = dense_tracks(scene, r)
+            else:
+                tr = track(render.rgb, render.depth, K, r, method=tracks_method)
+            f = from_tracks(tr, render.rgb, K=K)
+            return ReferenceField(f, seen_by_tracks(tr.visible, tr.xy, tr.depth, render.depth))
+
+        return _multi(references, build, render.rgb.shape[0])
     if kind == "depth":
-        return from_depth(render.rgb, render.depth, K)
+        return from_depth(render.rgb, render.depth, K), []
     if tracks_method == "gt":
         tracks = dense_tracks(scene, 0)
     else:
         tracks = track(render.rgb, render.depth, K, 0, method=tracks_method)
-    return from_tracks(tracks, render.rgb, K=K)
+    return from_tracks(tracks, render.rgb, K=K), [0]
 
 
-def _check_options(data, path, num_videos, field, tracks_method, degrees, stride, rgbd_frames, backend, T, S):
+def _check_options(
+    data, path, num_videos, field, tracks_method, degrees, stride, rgbd_frames, backend, T, S, references
+):
     """Every argument of :func:`eval_novel_view`, before any scene is rendered or recording read."""
+    if references is not None:
+        parse_references(references, 1 << 30)
     if data not in NOVEL_VIEW_DATA:
         raise InputError(f"--data must be one of {', '.join(NOVEL_VIEW_DATA)}, got {data!r}")
     if field not in FIELDS:
@@ -146,6 +181,7 @@ def eval_novel_view(
     progress: Any | None = None,
     frames: int = BENCHMARK_SYNTH_FRAMES,
     size: int = BENCHMARK_SYNTH_SIZE,
+    references: str | None = None,
 ) -> NovelViewReport:
     """Novel-view synthesis of the pseudo 4D Gaussian field against ground-truth views (module docstring).
 
@@ -153,11 +189,24 @@ def eval_novel_view(
     checked before any work.
     """
     _check_options(
-        data, path, num_videos, field, tracks_method, degrees, rgbd_stride, rgbd_frames, backend, frames, size
+        data,
+        path,
+        num_videos,
+        field,
+        tracks_method,
+        degrees,
+        rgbd_stride,
+        rgbd_frames,
+        backend,
+        frames,
+        size,
+        references,
     )
     if data == "synth":
-        return _novel_view_synth(num_videos, field, tracks_method, degrees, backend, progress, frames, size)
-    return _novel_view_rgbd(path, rgbd_stride, rgbd_frames, backend, progress)
+        return _novel_view_synth(
+            num_videos, field, tracks_method, degrees, backend, progress, frames, size, references
+        )
+    return _novel_view_rgbd(path, rgbd_stride, rgbd_frames, backend, progress, references)
 
 
 def _direction_summary(runs: list[dict[str, Any]], d: str) -> dict[str, float]:
@@ -172,7 +221,7 @@ def _direction_summary(runs: list[dict[str, Any]], d: str) -> dict[str, float]:
 
 
 def _novel_view_synth(
-    num_videos, field_kind, tracks_method, degrees, backend, progress, T: int, S: int
+    num_videos, field_kind, tracks_method, degrees, backend, progress, T: int, S: int, references=None
 ) -> NovelViewReport:
     t0 = time.perf_counter()
     seeds = synth_seeds(num_videos)
@@ -186,7 +235,7 @@ def _novel_view_synth(
         scene, _ = sequence_scene(int(seed), T, S, S)
         src = render_scene(scene)
         K = src.K[0]
-        fld = _synth_field(field_kind, tracks_method, src, scene, K)
+        fld, refs = _synth_field(field_kind, tracks_method, src, scene, K, references)
         original = src.rgb.astype(np.float32) / 255.0
         for direction in ARCBALL_DIRECTIONS:
             traj = arcball(direction, T, degrees)
@@ -203,6 +252,7 @@ def _novel_view_synth(
                     "name": f"synth-{seed}",
                     "seed": int(seed),
                     "direction": direction,
+                    "references": refs,
                     "last_frame": {
                         "psnr": last["psnr"],
                         "ssim": last["ssim"],
@@ -235,8 +285,8 @@ def _novel_view_synth(
             "size": S,
             "trajectory": f"arcball:DIR:{degrees:g}",
             "directions": list(ARCBALL_DIRECTIONS),
-            "field": field_kind,
-            "tracks": tracks_method if field_kind == "tracks" else None,
+            "field": field_kind if references is None else f"multi-reference ({references})",
+            "tracks": tracks_method if field_kind == "tracks" or references is not None else None,
             "coverage_threshold": COVERAGE_THRESHOLD,
             "last_frame_reference": "original last frame",
             "per_frame_reference": "ray-cast true novel view c2w_src(t) @ offset(t) at time t",
@@ -249,7 +299,7 @@ def _novel_view_synth(
     )
 
 
-def _novel_view_rgbd(path, stride, max_frames, backend, progress) -> NovelViewReport:
+def _novel_view_rgbd(path, stride, max_frames, backend, progress, references=None) -> NovelViewReport:
     t0 = time.perf_counter()
     p = check_rgbd_folder(path)
     clip = load_rgbd_folder(p, max_frames=max_frames)
@@ -257,7 +307,17 @@ def _novel_view_rgbd(path, stride, max_frames, backend, progress) -> NovelViewRe
         raise InputError(f"{p}: needs depth and poses")
     idx = np.arange(0, clip.num_frames, stride)
     frames, depth, c2w = clip.frames[idx], clip.depth[idx], clip.c2w[idx]
-    fld = from_reference_frame(frames, depth, clip.K, c2w, reference=0)
+    refs = [0]
+    if references is None:
+        fld = from_reference_frame(frames, depth, clip.K, c2w, reference=0)
+    else:
+        depth, _ = complete_depth(depth)
+
+        def build(r: int) -> ReferenceField:
+            f = from_reference_frame(frames, depth, clip.K, c2w, reference=r)
+            return ReferenceField(f, seen_by_poses(f, depth))
+
+        fld, refs = _multi(references, build, len(idx))
     traj = Trajectory(c2w=c2w, mode="global", name="recorded cameras")
     task = progress.add_task("novel view (rgbd)", total=len(idx)) if progress is not None else None
     out = render_field(
@@ -276,10 +336,13 @@ def _novel_view_rgbd(path, stride, max_frames, backend, progress) -> NovelViewRe
         data="rgbd",
         protocol={
             "path": str(p),
-            "reference_frame": 0,
+            "reference_frame": int(idx[refs[0]]),
+            "references": [int(idx[r]) for r in refs],
             "frames": [int(i) for i in idx],
             "stride": stride,
-            "field": "from_reference_frame (frame 0 lifted with sensor depth)",
+            "field": "from_reference_frame (frame 0 lifted with sensor depth)"
+            if references is None
+            else f"multi-reference ({references}) carried by the poses, completed sensor depth",
             "trajectory": "global: the recorded camera poses",
             "coverage_threshold": COVERAGE_THRESHOLD,
         },

@@ -162,7 +162,9 @@ class PseudoGaussianField:
         """The Gaussians alive at frame ``t``; ``time`` (fractional source time) interpolates.
 
         Track fields: Gaussian n is the same surface point at every time, so its position is interpolated
-        linearly between the two frames around ``time`` (alive where alive in both). Depth fields: pixel n
+        linearly between the two frames around ``time`` where it is alive in both; alive in one of them
+        only (a track that ends, a change of owner in a multi-reference field), it is drawn at that
+        frame's position while that frame is the nearer one. Depth fields: pixel n
         of frame t0 and of frame t1 = t0 + 1 is blended (position and colour) where its two depths agree
         within 5 % (the same surface, moving), and taken from the nearer frame in time where they do not
         (a depth edge passing through the pixel: blending would leave a point floating between the two
@@ -181,8 +183,15 @@ class PseudoGaussianField:
         t1 = min(t0 + 1, T - 1)
         a = np.float32(time - t0)
         if self.source == "tracks":
-            pos = (1 - a) * self.positions[t0] + a * self.positions[t1]
-            keep = None if self.alive is None else self.alive[t0] & self.alive[t1]
+            if self.alive is None:
+                pos = (1 - a) * self.positions[t0] + a * self.positions[t1]
+                return self._select(pos, self.colors_at(t0), None)
+            al0, al1 = self.alive[t0], self.alive[t1]
+            # both frames: interpolate; one frame only (a track that ends, or a Gaussian whose owner
+            # changes in a multi-reference field): that frame's position while it is the nearer one
+            w = np.where(al0 & al1, a, np.where(al0, 0.0, 1.0)).astype(np.float32)[:, None]
+            keep = (al0 & al1) | (al0 & (a < 0.5)) | (al1 & (a >= 0.5))
+            pos = (1 - w) * self.positions[t0] + w * self.positions[t1]
             return self._select(pos, self.colors_at(t0), keep)
         p0, p1 = self.positions[t0], self.positions[t1]
         al0, al1 = self._alive(t0), self._alive(t1)

@@ -20,9 +20,9 @@ colours and motion are freshest — owns it. What no nearer reference sees (unco
 out of its frame, the far side of an occluder) comes from the farther references.
 
 **Choosing references** (:func:`choose_references`): ``auto`` starts from frame 0 and adds, greedily, the
-frame that the current set covers least (coverage = α ≥ 0.5 of the fused field rendered at that frame's
-own camera and time) until every frame is covered to ``AUTO_COVERAGE`` or ``AUTO_MAX`` references are
-used.
+frame that the current set covers least (:func:`landing_coverage`: the share of the frame's pixels that a
+drawn Gaussian lands in — a fast stand-in for rendering the field at every source camera) until every
+frame is covered to ``AUTO_COVERAGE`` or ``AUTO_MAX`` references are used.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ __all__ = [
     "seen_by_poses",
     "seen_by_tracks",
     "source_coverage",
+    "landing_coverage",
     "choose_references",
 ]
 
@@ -108,13 +109,31 @@ def _evenly(n: int, num_frames: int) -> list[int]:
     return sorted({int(round(x)) for x in np.linspace(0, num_frames - 1, n)})
 
 
-def seen_by_tracks(visible: np.ndarray, xy: np.ndarray, depth: np.ndarray, image_size) -> np.ndarray:
-    """[T, N]: the tracks say visible, inside the frame, with a depth > 0 (``visible`` [T, H, W] etc.)."""
-    H, W = image_size
-    T = visible.shape[0]
+def seen_by_tracks(
+    visible: np.ndarray,  # [T, H, W] the tracks' visibility
+    xy: np.ndarray,  # [T, H, W, 2]
+    depth: np.ndarray,  # [T, H, W] the tracks' depth
+    depth_maps: np.ndarray | None = None,  # [T, H, W] the clip's depth
+    tolerance: float = DEPTH_AGREEMENT,
+) -> np.ndarray:  # [T, N] bool
+    """Frame k sees track n when the tracks say visible, inside the frame, with a depth > 0 — and, with
+    ``depth_maps``, within ``tolerance`` of frame k's own depth where it lands: a track the tracker
+    wrongly calls visible behind an occluder is then not "seen" (frame k's pixel there is the occluder),
+    so it cannot take the place of a surface frame k does not hold."""
+    T, H, W = visible.shape
     xy = xy.reshape(T, -1, 2)
+    z = depth.reshape(T, -1)
     inside = (xy[..., 0] >= 0) & (xy[..., 0] < W) & (xy[..., 1] >= 0) & (xy[..., 1] < H)
-    return visible.reshape(T, -1) & inside & valid_depth(depth.reshape(T, -1))
+    seen = visible.reshape(T, -1) & inside & valid_depth(z)
+    if depth_maps is None:
+        return seen
+    for k in range(T):
+        ok = seen[k]
+        j = np.where(ok, xy[k, :, 0], 0).astype(np.int64)
+        i = np.where(ok, xy[k, :, 1], 0).astype(np.int64)
+        d = depth_maps[k][i, j]
+        seen[k] = ok & valid_depth(d) & (np.abs(z[k] - d) <= tolerance * np.maximum(d, 1e-6))
+    return seen
 
 
 def seen_by_poses(
@@ -193,6 +212,27 @@ def fuse_references(parts: Sequence[ReferenceField]) -> PseudoGaussianField:
     )
 
 
+def landing_coverage(field: PseudoGaussianField) -> np.ndarray:  # [T]
+    """A fast estimate of :func:`source_coverage` for choosing references: the fraction of frame k's
+    pixels that an alive Gaussian lands in (its projection at time k, the pixel and its 4-neighbours)."""
+    T = field.num_frames
+    H, W = field.image_size
+    K = field.K
+    cov = np.zeros(T)
+    for k in range(T):
+        p = field.positions[k] if field.alive is None else field.positions[k][field.alive[k]]
+        p = p[p[:, 2] > 1e-6]
+        u = K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2]
+        v = K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]
+        ok = (u >= 0) & (u < W) & (v >= 0) & (v < H)
+        hit = np.zeros((H + 2, W + 2), bool)
+        i, j = v[ok].astype(np.int64) + 1, u[ok].astype(np.int64) + 1
+        for di, dj in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
+            hit[i + di, j + dj] = True
+        cov[k] = hit[1:-1, 1:-1].mean()
+    return cov
+
+
 def source_coverage(field: PseudoGaussianField, frames: Sequence[int] | None = None) -> np.ndarray:
     """Coverage (fraction of pixels with α ≥ 0.5) of the field rendered at each source frame's own camera
     and time; ``frames`` default: all."""
@@ -220,7 +260,7 @@ def choose_references(
     history = []
     while True:
         fused = fuse_references(parts)
-        cov = source_coverage(fused)
+        cov = landing_coverage(fused)
         history.append(cov)
         refs = [p.frame for p in parts]
         if on_step is not None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
-from gsdit.field.sizing import NORMALISE_FROM, SIZINGS, adaptive_scales
+from gsdit.field.sizing import NORMALISE_FROM, RENDER_EPS2D, SIZINGS, adaptive_scales
 from gsdit.render import MAX_PIXELS, rasterize
 
 __all__ = ["RenderedVideo", "render_field", "source_times"]
@@ -94,12 +94,16 @@ def render_field(
         g = field.frame(int(np.floor(times[i])), time=times[i])
         w2c = np.linalg.inv(cams[i])
         means = (g.means.astype(np.float64) @ w2c[:3, :3].T + w2c[:3, 3]).astype(np.float32)
+        kw = {}
         if sizing == "adaptive":
             f_out = 0.5 * (Ks[i][0, 0] + Ks[i][1, 1])
             scales = adaptive_scales(g.footprint, means[:, 2], f_out)
+            kw["eps2d"] = RENDER_EPS2D
         else:
             scales = g.scales
-        out = rasterize(means, g.colors, g.opacities, scales, Ks[i], W, H, background=bg, backend=backend)
+        out = rasterize(
+            means, g.colors, g.opacities, scales, Ks[i], W, H, background=bg, backend=backend, **kw
+        )
         rgb[i], alpha[i], depth[i] = out.rgb, out.alpha, out.depth
         if sizing == "adaptive":
             rgb[i] = normalise_coverage(rgb[i], alpha[i], bg)

@@ -102,6 +102,6 @@ def _track_builder(clip: Clip, opts: FieldOptions, progress):
         if task is not None:
             progress.update(task, total=1, completed=1)
         f = from_tracks(tr, clip.frames, K=clip.K, opacity=opts.opacity, keep_occluded=not opts.drop_occluded)
-        return ReferenceField(f, seen_by_tracks(tr.visible, tr.xy, tr.depth, f.image_size))
+        return ReferenceField(f, seen_by_tracks(tr.visible, tr.xy, tr.depth, clip.depth))
 
     return build

@@ -96,7 +96,7 @@ def _exp(x):  # pragma: no cover - compiled
 
 @numba.njit(parallel=True, cache=True)
 def _project(
-    means, scales, opacities, colors, fx, fy, cx, cy, width, height, params, box, tiles, valid
+    means, scales, opacities, colors, fx, fy, cx, cy, width, height, eps2d, params, box, tiles, valid
 ):  # pragma: no cover
     """Step 1 (parallel over Gaussians, float64 math).
 
@@ -132,9 +132,9 @@ def _project(
         sxy = j02 * j12 * vz
         syy = j11 * j11 * vy + j12 * j12 * vz
         det = vx * vy * (j00 * j11) ** 2 + vz * (vx * (j00 * j12) ** 2 + vy * (j02 * j11) ** 2)
-        det = det + EPS2D * (sxx + syy) + EPS2D * EPS2D  # Cauchy–Binet: no cancellation
-        sxx += EPS2D
-        syy += EPS2D
+        det = det + eps2d * (sxx + syy) + eps2d * eps2d  # Cauchy–Binet: no cancellation
+        sxx += eps2d
+        syy += eps2d
         idet = 1.0 / det
         lam_max = 0.5 * (sxx + syy) + math.sqrt((0.5 * (sxx - syy)) ** 2 + sxy * sxy)
         r = np.ceil(SIGMA_EXTENT * math.sqrt(lam_max))
@@ -394,6 +394,7 @@ def rasterize_cpu(
     width: int,
     height: int,
     background: np.ndarray,  # [3] float32
+    eps2d: float = EPS2D,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Render with the numba kernels; returns float32 rgb [H, W, 3], alpha [H, W], depth [H, W]."""
     f32 = np.float32
@@ -412,7 +413,23 @@ def rasterize_cpu(
 
     # 1. project, 2. sort by depth, 3. bin into tiles, 4. composite.
     params, box, tiles, valid = ws.params, ws.box, ws.tiles, ws.valid
-    _project(means, scales, opacities, colors, fx, fy, cx, cy, width, height, params, box, tiles, valid)
+    _project(
+        means,
+        scales,
+        opacities,
+        colors,
+        fx,
+        fy,
+        cx,
+        cy,
+        width,
+        height,
+        float(eps2d),
+        params,
+        box,
+        tiles,
+        valid,
+    )
     ids, tiles_sorted = _sort_by_depth(params, tiles, valid, n, *ws.sort)
     counts = ws.counts[: ntx * nty + 1]
     ws.intersections(int(_count_tiles(tiles_sorted, ntx, counts)))

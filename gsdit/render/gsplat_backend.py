@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import torch
 
-from gsdit.render.constants import ALPHA_MAX, TILE_SIZE
+from gsdit.render.constants import ALPHA_MAX, EPS2D, TILE_SIZE
 from gsdit.render.reference import project
 
 __all__ = ["rasterize_gsplat"]
@@ -46,6 +46,7 @@ def rasterize_gsplat(
     width: int,
     height: int,
     background: torch.Tensor,  # [3]
+    eps2d: float = EPS2D,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Render with gsplat's CUDA kernels; returns rgb [H, W, 3], alpha [H, W], depth [H, W] (float32)."""
     import gsplat
@@ -54,7 +55,7 @@ def rasterize_gsplat(
     n_tx, n_ty = -(-width // TILE_SIZE), -(-height // TILE_SIZE)
 
     # 1. Projection, 3σ radii and culling, exactly as the twin.
-    p = project(means, scales, opacities, colors, K, width, height)
+    p = project(means, scales, opacities, colors, K, width, height, eps2d)
     valid = p.valid
     if not bool(valid.any()):  # nothing to draw (also keeps empty launches away from the kernels)
         bg = background.to(device=device, dtype=f32)

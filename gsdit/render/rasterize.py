@@ -7,7 +7,8 @@ rasterizer), fixed here once for every backend:
    standard deviations (sx, sy, sz) projects to the pixel-space mean u = fx·x/z + cx, v = fy·y/z + cy and
    the EWA covariance (Zwicker et al. 2002) Σ2D = J Σ3D Jᵀ + 0.3·I, with the perspective Jacobian
    J = [[fx/z, 0, −fx·x/z²], [0, fy/z, −fy·y/z²]] (not clamped to the view frustum) and Σ3D = diag(s²).
-   The +0.3 px² is the screen-space dilation of 3DGS (gsplat's ``eps2d``).
+   The +0.3 px² is the screen-space dilation of 3DGS (gsplat's ``eps2d``); ``eps2d=`` sets another
+   (in [0, 100] px²) — the field renderer's adaptive sizing draws with 0.1 (:mod:`gsdit.field.sizing`).
 2. **Footprint.** radius r = ceil(3·sqrt(λmax(Σ2D))) pixels (exact eigenvalue). As in the 3DGS and gsplat
    CUDA code the footprint selects *tiles*: a Gaussian is evaluated at every pixel of every 16×16 tile
    (tile (tx, ty) covers x ∈ [16·tx, 16·tx + 16), y likewise) that the square [u−r, u+r]×[v−r, v+r]
@@ -52,7 +53,9 @@ from typing import Any
 import numpy as np
 
 from gsdit.errors import InputError
-from gsdit.render.constants import BACKENDS, MAX_OPACITY, MAX_PIXELS, MAX_SCALE
+from gsdit.render.constants import BACKENDS, EPS2D, MAX_OPACITY, MAX_PIXELS, MAX_SCALE
+
+MAX_EPS2D = 100.0  # px²: a larger dilation is not a splat any more
 
 __all__ = ["RenderOutput", "gsplat_available", "rasterize"]
 
@@ -203,6 +206,7 @@ def rasterize(
     height: int,
     background: Any = None,  # [3] colour behind the Gaussians; black by default
     backend: str = "auto",
+    eps2d: float = EPS2D,  # px²: the screen-space dilation (3DGS: 0.3)
 ) -> RenderOutput:
     """Render camera-space Gaussians to an image with 3D Gaussian splatting semantics (module docstring).
 
@@ -211,6 +215,12 @@ def rasterize(
     tensors on the device of ``means``. Raises :class:`gsdit.errors.InputError` for malformed input.
     """
     # 1. Check the input and choose the backend.
+    try:
+        eps2d = float(eps2d)
+    except (TypeError, ValueError):
+        raise InputError(f"eps2d must be a number, got {eps2d!r}") from None
+    if not (np.isfinite(eps2d) and 0 <= eps2d <= MAX_EPS2D):
+        raise InputError(f"eps2d must be a finite number in [0, {MAX_EPS2D:g}] px², got {eps2d}")
     width, height, K64, bg = _check_inputs(
         means, colors, opacities, scales, K, width, height, background, backend
     )
@@ -225,7 +235,7 @@ def rasterize(
 
         rgb, alpha, depth = rasterize_cpu(
             _to_numpy(means), _to_numpy(colors), _to_numpy(opacities), _to_numpy(scales), K64,
-            width, height, bg,
+            width, height, bg, eps2d,
         )  # fmt: skip
     else:
         import torch
@@ -248,7 +258,7 @@ def rasterize(
 
         with torch.no_grad():
             rgb, alpha, depth = render(
-                t(means), t(colors), t(opacities), t(scales), t(K64), width, height, t(bg)
+                t(means), t(colors), t(opacities), t(scales), t(K64), width, height, t(bg), eps2d
             )
 
     # 3. Return the kind of the input.

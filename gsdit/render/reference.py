@@ -32,6 +32,7 @@ def _ewa(
     zs: torch.Tensor,  # [N] depth (> NEAR_PLANE)
     var: torch.Tensor,  # [N, 3] diag(Σ3D)
     K: torch.Tensor,  # [3, 3] in the dtype of x
+    eps2d: float = EPS2D,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # uv [N, 2], conic [N, 3], radius [N]
     """Projected mean, Σ2D⁻¹ and the 3σ radius, in the dtype of the inputs."""
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
@@ -45,8 +46,8 @@ def _ewa(
     det = var[:, 0] * var[:, 1] * (j00 * j11) ** 2 + var[:, 2] * (
         var[:, 0] * (j00 * j12) ** 2 + var[:, 1] * (j02 * j11) ** 2
     )
-    det = det + EPS2D * (sxx + syy) + EPS2D**2
-    sxx, syy = sxx + EPS2D, syy + EPS2D
+    det = det + eps2d * (sxx + syy) + eps2d**2
+    sxx, syy = sxx + eps2d, syy + eps2d
     conic = torch.stack([syy / det, -sxy / det, sxx / det], dim=-1)
     lam_max = 0.5 * (sxx + syy) + torch.sqrt((0.5 * (sxx - syy)) ** 2 + sxy**2)
     radius = torch.ceil(SIGMA_EXTENT * torch.sqrt(lam_max))
@@ -62,6 +63,7 @@ def project(
     K: torch.Tensor,  # [3, 3]
     width: int,
     height: int,
+    eps2d: float = EPS2D,
 ) -> Projection:
     """EWA projection (Zwicker et al. 2002; 3DGS Eq. 5) of axis-aligned Gaussians, footprint and culling.
 
@@ -72,13 +74,13 @@ def project(
     x, y, z = means.unbind(-1)
     var = (scales[:, None] if scales.ndim == 1 else scales).expand(-1, 3) ** 2  # diag(Σ3D)
     zs = torch.where(z > NEAR_PLANE, z, torch.ones_like(z))  # placeholder depth for culled points
-    uv, conic, radius = _ewa(x, y, zs, var, K.to(means.dtype))
+    uv, conic, radius = _ewa(x, y, zs, var, K.to(means.dtype), eps2d)
     r_ok = torch.isfinite(radius)
     over = ~(torch.isfinite(torch.cat([var, uv, conic], -1)).all(-1) & r_ok)
     if means.dtype != torch.float64 and bool(over.any()):
         s64 = (scales[:, None] if scales.ndim == 1 else scales)[over].to(torch.float64)
         p64 = (v[over].to(torch.float64) for v in (x, y, zs))
-        uv64, conic64, r64 = _ewa(*p64, s64.expand(-1, 3) ** 2, K.to(torch.float64))
+        uv64, conic64, r64 = _ewa(*p64, s64.expand(-1, 3) ** 2, K.to(torch.float64), eps2d)
         uv[over], conic[over], radius[over] = uv64.to(uv.dtype), conic64.to(uv.dtype), r64.to(uv.dtype)
         r_ok[over] = torch.isfinite(r64)
 
@@ -104,11 +106,12 @@ def rasterize_reference(
     width: int,
     height: int,
     background: torch.Tensor | None = None,  # [3]
+    eps2d: float = EPS2D,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Render front to back, tile by tile; returns rgb [H, W, 3], alpha [H, W], depth [H, W]."""
     H, W, dtype, device = height, width, means.dtype, means.device
     bg = torch.zeros(3, dtype=dtype, device=device) if background is None else background
-    p = project(means, scales, opacities, colors, K, W, H)
+    p = project(means, scales, opacities, colors, K, W, H, eps2d)
     ids = torch.nonzero(p.valid).squeeze(1)
     ids = ids[torch.argsort(p.z[ids], stable=True)]  # front to back; ties keep the input order
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from cli_run import run
 
+from gsdit.field import load_field
 from gsdit.io.video import write_video
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "depth"))
@@ -62,10 +63,9 @@ def test_render_completes_depth_holes_and_records_them(holed_clip, tmp_path, cap
     assert s_on["depth"]["missing_fraction"] == 0.0
     assert s_off["depth"] == {"completed_fraction": 0.0, "missing_fraction": pytest.approx(holes.mean())}
     # Every pixel is lifted with completion; the holes stay holes (no Gaussian, less coverage) without.
-    with np.load(on / "field.npz") as f_on, np.load(off / "field.npz") as f_off:
-        alive_on = f_on["alive"] if "alive" in f_on.files else np.ones(1, bool)
-        assert alive_on.all()
-        np.testing.assert_allclose(f_off["alive"].mean(), 1 - holes.mean(), atol=1e-6)
+    f_on, f_off = load_field(on / "field.npz"), load_field(off / "field.npz")
+    assert f_on.alive is None or f_on.alive.all()
+    np.testing.assert_allclose(f_off.alive.mean(), 1 - holes.mean(), atol=1e-6)
     assert s_on["cameras"][0]["coverage"] > s_off["cameras"][0]["coverage"] + 0.005
 
 
