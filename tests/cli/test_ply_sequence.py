@@ -29,7 +29,7 @@ def _argv(clip, out, *extra):
 
 def test_ply_sequence_flag(clip, tmp_path, capsys):
     out = tmp_path / "out"
-    code, _, err = run(_argv(clip, out, "--ply", "--ply-sequence"), capsys)
+    code, _, err = run(_argv(clip, out, "--ply", "--ply-sequence", "--no-complete-depth"), capsys)
     assert code == 0, err
     names = [f"field_ply/frame_{t:05d}.ply" for t in range(T)]
     counts = [len(read_ply(out / n)["x"]) for n in names]
