@@ -67,12 +67,14 @@ from gsdit.field import (  # noqa: E402
 from gsdit.field.multi import (  # noqa: E402
     ReferenceField,
     fuse_references,
+    pose_distance,
     reference_mask,
     seen_by_poses,
     seen_by_tracks,
 )
 from gsdit.io.atomic import atomic_path  # noqa: E402
 from gsdit.io.rgbd import load_rgbd_folder  # noqa: E402
+from gsdit.pipeline.trajectories import subject_depth  # noqa: E402
 from gsdit.synth.dataset import sequence_scene  # noqa: E402
 from gsdit.synth.raycast import render_scene  # noqa: E402
 from gsdit.tracking import make_tracker  # noqa: E402
@@ -170,7 +172,7 @@ def sec_zoom():
             v = render_field(fld, identity(ts, Kz, "zoom"), sizing=sizing)
             r = v.rgb_uint8()
             p = [psnr(r[i], magnify(rgb[t], 1.5, K)) for i, t in enumerate(ts)]
-            dz = make_trajectory("dolly-zoom:0.4", len(rgb), K, W, H)
+            dz = make_trajectory("dolly-zoom:0.4", len(rgb), K, W, H, subject_depth(depth[0]))
             dv = render_field(fld, dz, sizing=sizing)
             row[sizing] = {
                 "min_psnr": float(np.min(p)),
@@ -234,9 +236,14 @@ def sec_rgbd():
         g = from_reference_frame(f, done, K, c2w, reference=r)
         return ReferenceField(g, seen_by_poses(g, done))
 
-    for name, refs in (("4 references (0,32,63,95)", [0, 32, 63, 95]),):
+    runs = (
+        ("4 references (0,32,63,95), nearest in time", [0, 32, 63, 95], None),
+        ("4 references (0,32,63,95), nearest camera", [0, 32, 63, 95], pose_distance(c2w)),
+    )
+    for name, refs, dist in runs:
         t0 = time.perf_counter()
-        fused = fuse_references([build(r) for r in refs])
+        parts = [build(r) for r in refs]
+        fused = fuse_references(parts) if dist is None else fuse_references(parts, dist)
         build_s = time.perf_counter() - t0
         res, m_multi, rgb = _real_cameras(fused, f)
         # PSNR of the multi-reference render over the pixels the single reference covers (same pixels)
@@ -248,11 +255,11 @@ def sec_rgbd():
     from gsdit.field.multi import choose_references
 
     t0 = time.perf_counter()
-    fused, refs, _ = choose_references(build, clip.num_frames)
+    fused, refs, _ = choose_references(build, clip.num_frames, distance=pose_distance(c2w))
     res, _, _ = _real_cameras(fused, f)
     res["references"] = refs
     res["build_s"] = time.perf_counter() - t0
-    out["auto"] = res
+    out["auto, nearest camera"] = res
     return out
 
 
@@ -325,7 +332,7 @@ def sec_speed():
     rgb, depth, K, _ = davis("camel", 25)
     T = len(rgb)
     dfield = from_depth(rgb, depth, K)
-    arc = make_trajectory("arcball:left", T, K, W, H)
+    arc = make_trajectory("arcball:left", T, K, W, H, subject_depth(depth[0]))
     out = {"depth field, arcball:left, 320x512": {}}
     for sizing in ("fixed", "adaptive"):
         out["depth field, arcball:left, 320x512"][sizing] = _time_render(dfield, arc, sizing)

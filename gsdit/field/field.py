@@ -221,7 +221,7 @@ class PseudoGaussianField:
 
     def _select(self, pos, colors, keep) -> FrameGaussians:
         foot = self.footprints(pos)
-        if keep is None:
+        if keep is None or keep.all():
             return FrameGaussians(pos, colors, self.opacities, self.scales, foot)
         return FrameGaussians(pos[keep], colors[keep], self.opacities[keep], self.scales[keep], foot[keep])
 

@@ -8,9 +8,10 @@ scene), and fuses them.
 
 **Ownership.** Every reference knows which of its Gaussians every frame k *sees* (``seen_r[k, n]``: the
 tracks of reference r say point n is visible in frame k; for a static posed scene, point n lands inside
-frame k in front of frame k's depth within 5 %). At time t the references are ranked by their distance
-in time |t − r| (ties: the earlier frame). Gaussian n of reference r is drawn at time t when it is alive
-there and no reference ranked before r sees it:
+frame k in front of frame k's depth within 10 %). At time t the references are ranked by their distance
+in time |t − r| (ties: the earlier frame; for a static posed scene by the distance between the cameras,
+:func:`pose_distance`: there the viewpoint, not the time, decides which frame looks most alike). Gaussian n
+of reference r is drawn at time t when it is alive there and no reference ranked before r sees it:
 
     alive_fused[t, (r, n)] = alive_r[t, n]  and  not any(seen_r[r', n] for r' ranked before r at t)
 
@@ -46,12 +47,14 @@ __all__ = [
     "seen_by_tracks",
     "source_coverage",
     "landing_coverage",
+    "time_distance",
+    "pose_distance",
     "choose_references",
 ]
 
 AUTO_COVERAGE = 0.98  # auto stops once every frame's source camera is covered this much
 AUTO_MAX = 8  # ... or once this many references are used
-DEPTH_AGREEMENT = 0.05  # relative depth difference within which a frame "sees" a point (posed scenes)
+DEPTH_AGREEMENT = 0.1  # relative depth difference within which a frame "sees" a point
 
 
 @dataclass(frozen=True)
@@ -165,13 +168,34 @@ def seen_by_poses(
     return seen
 
 
-def _rank(t: int, refs: list[int]) -> list[int]:
-    """Indices into ``refs``, nearest in time to t first (ties: the earlier frame)."""
-    return sorted(range(len(refs)), key=lambda i: (abs(t - refs[i]), refs[i]))
+def time_distance(t: int, r: int) -> float:
+    """The default ranking of references at time t: their distance in time."""
+    return float(abs(t - r))
 
 
-def fuse_references(parts: Sequence[ReferenceField]) -> PseudoGaussianField:
-    """One field from several references under the ownership rule of the module docstring."""
+def pose_distance(c2w: np.ndarray, metres_per_radian: float = 1.0) -> Callable[[int, int], float]:
+    """A ranking for static posed scenes: how far camera r is from camera t, in metres of translation plus
+    ``metres_per_radian`` per radian of rotation (the viewpoint, not the time, decides what looks alike)."""
+    c2w = np.asarray(c2w, np.float64)
+
+    def distance(t: int, r: int) -> float:
+        dt = np.linalg.norm(c2w[t, :3, 3] - c2w[r, :3, 3])
+        cos = (np.trace(c2w[t, :3, :3].T @ c2w[r, :3, :3]) - 1.0) / 2.0
+        return float(dt + metres_per_radian * np.arccos(np.clip(cos, -1.0, 1.0)))
+
+    return distance
+
+
+def _rank(t: int, refs: list[int], distance: Callable[[int, int], float] = time_distance) -> list[int]:
+    """Indices into ``refs``, nearest to t first (ties: the earlier frame)."""
+    return sorted(range(len(refs)), key=lambda i: (distance(t, refs[i]), refs[i]))
+
+
+def fuse_references(
+    parts: Sequence[ReferenceField], distance: Callable[[int, int], float] = time_distance
+) -> PseudoGaussianField:
+    """One field from several references under the ownership rule of the module docstring; ``distance(t,
+    r)`` ranks the references at time t (default: |t − r|; :func:`pose_distance` for posed scenes)."""
     if not parts:
         raise InputError("fuse_references needs at least one reference")
     first = parts[0].field
@@ -193,7 +217,7 @@ def fuse_references(parts: Sequence[ReferenceField]) -> PseudoGaussianField:
     for i, p in enumerate(parts):
         a = np.ones((T, p.field.num_gaussians), bool) if p.field.alive is None else p.field.alive.copy()
         for t in range(T):
-            order = _rank(t, refs)
+            order = _rank(t, refs, distance)
             for j in order[: order.index(i)]:  # the references ranked before this one at time t
                 a[t] &= ~p.seen[refs[j]]
         alive.append(a)
@@ -251,6 +275,7 @@ def choose_references(
     coverage: float = AUTO_COVERAGE,
     max_refs: int = AUTO_MAX,
     on_step: Callable[[list[int], np.ndarray], None] | None = None,
+    distance: Callable[[int, int], float] = time_distance,
 ) -> tuple[PseudoGaussianField, list[int], list[np.ndarray]]:
     """Greedy ``auto``: frame 0, then the least-covered frame, until all reach ``coverage`` or ``max_refs``.
 
@@ -259,7 +284,7 @@ def choose_references(
     parts = [build(0)]
     history = []
     while True:
-        fused = fuse_references(parts)
+        fused = fuse_references(parts, distance)
         cov = landing_coverage(fused)
         history.append(cov)
         refs = [p.frame for p in parts]

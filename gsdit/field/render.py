@@ -42,11 +42,15 @@ def source_times(trajectory, num_source_frames: int) -> np.ndarray:  # [T_out] f
 def normalise_coverage(rgb: np.ndarray, alpha: np.ndarray, background: np.ndarray) -> np.ndarray:
     """Colour divided by coverage where α ≥ ``NORMALISE_FROM``, fading linearly to ``background`` below:
     ``c̄ · k + background · (1 − k)`` with c̄ = (rgb − (1 − α)·background) / α and k = min(1, α / 0.5)."""
-    a = alpha[..., None]
-    fg = rgb - (1.0 - a) * background
-    k = np.minimum(1.0, a / NORMALISE_FROM)
-    c = np.divide(fg, a, out=np.zeros_like(fg), where=a > 1e-6)
-    return np.clip(c * k + background * (1.0 - k), 0.0, 1.0).astype(np.float32)
+    # c̄·k = fg / max(α, 0.5) for every α (k = 1 above 0.5, α/0.5 below), so one division does it
+    a0 = np.float32(NORMALISE_FROM)
+    d = np.maximum(alpha, a0)[..., None]
+    if not np.any(background):
+        out = rgb / d
+    else:
+        a = alpha[..., None]
+        out = (rgb - (1.0 - a) * background) / d + background * np.maximum(0.0, 1.0 - a / a0)
+    return np.clip(out, 0.0, 1.0, out=out).astype(np.float32, copy=False)
 
 
 def render_field(
@@ -93,7 +97,10 @@ def render_field(
     for i in range(n):
         g = field.frame(int(np.floor(times[i])), time=times[i])
         w2c = np.linalg.inv(cams[i])
-        means = (g.means.astype(np.float64) @ w2c[:3, :3].T + w2c[:3, 3]).astype(np.float32)
+        if np.array_equal(w2c, np.eye(4)):  # the source camera (the viewer's look-through, checks)
+            means = g.means
+        else:
+            means = g.means @ w2c[:3, :3].T.astype(np.float32) + w2c[:3, 3].astype(np.float32)
         kw = {}
         if sizing == "adaptive":
             f_out = 0.5 * (Ks[i][0, 0] + Ks[i][1, 1])

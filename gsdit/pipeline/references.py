@@ -20,8 +20,10 @@ from gsdit.field.multi import (
     choose_references,
     fuse_references,
     parse_references,
+    pose_distance,
     seen_by_poses,
     seen_by_tracks,
+    time_distance,
 )
 from gsdit.io.clip import Clip
 from gsdit.pipeline.options import FieldOptions
@@ -69,16 +71,18 @@ def build_multi_reference(
     spec = parse_references(opts.references, clip.num_frames)
     motion = reference_motion(clip, opts)
     build = _pose_builder(clip, opts) if motion == "poses" else _track_builder(clip, opts, progress)
+    distance = pose_distance(clip.c2w) if motion == "poses" else time_distance
     if spec == "auto":
         fused, refs, history = choose_references(
             build,
             clip.num_frames,
+            distance=distance,
             on_step=lambda r, cov: log.info(
                 "references %s: least-covered frame %d at %.3f", r, int(np.argmin(cov)), cov.min()
             ),
         )
     else:
-        fused, refs, history = fuse_references([build(r) for r in spec]), list(spec), []
+        fused, refs, history = fuse_references([build(r) for r in spec], distance), list(spec), []
     log.info("multi-reference field (%s): frames %s, %d Gaussians", motion, refs, fused.num_gaussians)
     return fused, refs, history
 
