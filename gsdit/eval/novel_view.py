@@ -160,6 +160,8 @@ def _check_options(
             raise InputError(f"--data synth takes no PATH, got {path}")
         check_synth_shape(T, S)
         synth_seeds(num_videos)
+        if references is not None:
+            parse_references(references, T)  # frames outside the scenes' 0..T-1, before any scene
         return
     if int(stride) < 1:
         raise InputError(f"--stride must be >= 1, got {stride}")

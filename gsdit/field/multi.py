@@ -69,8 +69,8 @@ class ReferenceField:
 def parse_references(spec: str | int | Sequence[int] | None, num_frames: int) -> str | list[int] | None:
     """``auto`` → "auto"; ``N`` → N frames spread evenly from 0 to the last; ``i,j,k`` → those frames.
 
-    None or ``1`` or ``0`` alone means a single reference (returned as [0] for N=1, the list itself for
-    ``i``). Duplicates are dropped, order is kept; frames outside 0..T-1 are refused.
+    None means no multi-reference field; ``1`` is frame 0 alone, ``i,`` frame i alone; ``0`` (and any N < 1
+    or N > T) is refused. Duplicates are dropped, order is kept; frames outside 0..T-1 are refused.
     """
     if spec is None:
         return None

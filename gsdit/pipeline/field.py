@@ -40,13 +40,13 @@ class PreparedEdit:
 def check_field_options(opts: FieldOptions) -> None:
     """Everything about the field options that needs no file (fails before any work)."""
     check_field_params(opts.scale_px, opts.opacity, names=("--scale-px", "--opacity"))
+    check_reference_options(opts)  # first: with --references, --tracks / --field-from are the conflict
     if opts.field_from is FieldFrom.tracks and opts.tracks is None:
         raise InputError("--field-from tracks needs --tracks tracks.npz")
     if opts.tracks is not None and opts.field_from is not FieldFrom.tracks:
         raise InputError("--tracks goes with --field-from tracks")
     if opts.sizing not in SIZINGS:
         raise InputError(f"--sizing must be one of {', '.join(SIZINGS)}, got {opts.sizing!r}")
-    check_reference_options(opts)
 
 
 def prepare_edit(clip: Clip, opts: EditOptions) -> PreparedEdit | None:

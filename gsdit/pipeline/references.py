@@ -24,9 +24,16 @@ from gsdit.field.multi import (
     seen_by_tracks,
 )
 from gsdit.io.clip import Clip
-from gsdit.pipeline.options import FieldOptions
+from gsdit.pipeline.options import FieldFrom, FieldOptions
 
-__all__ = ["MOTIONS", "TRACKERS", "check_reference_options", "reference_motion", "build_multi_reference"]
+__all__ = [
+    "MOTIONS",
+    "TRACKERS",
+    "check_reference_options",
+    "check_reference_clip",
+    "reference_motion",
+    "build_multi_reference",
+]
 
 log = logging.getLogger(__name__)
 
@@ -43,8 +50,17 @@ def check_reference_options(opts: FieldOptions) -> None:
     if opts.references is None:
         return
     parse_references(opts.references, 1 << 30)  # the syntax; frames are checked against the clip later
-    if opts.tracks is not None or opts.static_frame is not None:
-        raise InputError("--references builds its own field: drop --tracks / --static-frame")
+    if opts.tracks is not None or opts.static_frame is not None or opts.field_from is FieldFrom.tracks:
+        raise InputError("--references builds its own field: drop --tracks, --field-from, --static-frame")
+
+
+def check_reference_clip(clip: Clip, opts: FieldOptions) -> None:
+    """The multi-reference options against the loaded clip (its frame count, its poses), before depth
+    models and tracking run: frames outside the clip, ``--motion poses`` without poses."""
+    if opts.references is None:
+        return
+    parse_references(opts.references, clip.num_frames)
+    reference_motion(clip, opts)
 
 
 def reference_motion(clip: Clip, opts: FieldOptions) -> str:

@@ -26,6 +26,7 @@ from gsdit.pipeline.options import (
     OutputOptions,
 )
 from gsdit.pipeline.outputs import check_output_dir
+from gsdit.pipeline.references import check_reference_clip
 from gsdit.pipeline.reshoot import ReshootResult, check_export_formats, check_trajectories, reshoot
 from gsdit.pipeline.sizes import check_frames
 from gsdit.pipeline.source import default_depth_model, input_paths, load_source, with_depth, with_poses
@@ -89,6 +90,7 @@ def render(
     clip = with_poses(load_source(clip_opts), field_opts.poses)
     if check_clip is not None:
         check_clip(clip)
+    check_reference_clip(clip, field_opts)  # frames in the clip, poses for --motion poses: before depth
     edit = prepare_edit(clip, edit_opts)
     # 3. Depth: files, a model, the clip's own sensor depth, or the default model; holes completed.
     clip = with_depth(clip, depth_opts, progress=progress is not None, model=model)

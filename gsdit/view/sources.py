@@ -33,6 +33,7 @@ from gsdit.io.rgbd import load_poses
 from gsdit.pipeline.field import build_field, check_field_options
 from gsdit.pipeline.options import ClipOptions, DepthOptions, FieldFrom, FieldOptions
 from gsdit.pipeline.outputs import MANIFEST, check_output_dir, manifest_files
+from gsdit.pipeline.references import check_reference_clip
 from gsdit.pipeline.sizes import check_frames
 from gsdit.pipeline.source import default_depth_model, input_paths, load_source, with_depth, with_poses
 
@@ -129,6 +130,7 @@ def _drop_unplaceable(src: ViewSource) -> None:
 def _clip_field(clip_opts: ClipOptions, depth: DepthOptions, fld: FieldOptions):
     model = default_depth_model(clip_opts, depth, fld.field_from is FieldFrom.depth)
     clip = with_poses(load_source(clip_opts), fld.poses)
+    check_reference_clip(clip, fld)
     clip = with_depth(clip, depth, progress=False, model=model)
     return clip, build_field(clip, fld)
 
