@@ -51,12 +51,12 @@ def random_scene(seed: int, n: int, width: int, height: int, aniso: bool = True,
     )
 
 
-def twin(scene: dict, dtype: torch.dtype = torch.float64) -> tuple[np.ndarray, ...]:
+def twin(scene: dict, dtype: torch.dtype = torch.float64, **kw) -> tuple[np.ndarray, ...]:
     t = {k: torch.as_tensor(np.asarray(scene[k]), dtype=dtype) for k in ("means", "colors", "opacities")}
     out = rasterize_reference(
         t["means"], t["colors"], t["opacities"],
         torch.as_tensor(scene["scales"], dtype=dtype), torch.as_tensor(scene["K"], dtype=dtype),
-        scene["width"], scene["height"], torch.as_tensor(scene["background"], dtype=dtype),
+        scene["width"], scene["height"], torch.as_tensor(scene["background"], dtype=dtype), **kw,
     )  # fmt: skip
     return tuple(x.numpy() for x in out)
 
@@ -73,7 +73,7 @@ def assert_render_close(out: RenderOutput | tuple, ref: tuple, tol: float) -> No
         assert err <= tol, f"{name}: max abs difference {err:.3g} > {tol:g}"
 
 
-def brute_force(scene: dict, tile: int = 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def brute_force(scene: dict, tile: int = 16, eps2d: float = 0.3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The 3DGS forward pass written out per pixel in float64, independently of the package.
 
     A Gaussian is evaluated at a pixel iff the pixel's 16×16 tile overlaps the square of half-width
@@ -91,7 +91,7 @@ def brute_force(scene: dict, tile: int = 16) -> tuple[np.ndarray, np.ndarray, np
         if not z > 0.01:
             continue
         J = np.array([[fx / z, 0, -fx * x / z**2], [0, fy / z, -fy * y / z**2]])
-        cov = J @ np.diag(scales[k] ** 2) @ J.T + 0.3 * np.eye(2)
+        cov = J @ np.diag(scales[k] ** 2) @ J.T + eps2d * np.eye(2)
         r = math.ceil(3 * math.sqrt(np.linalg.eigvalsh(cov).max()))
         mean2d = np.array([fx * x / z + cx, fy * y / z + cy])
         gauss.append((mean2d, np.linalg.inv(cov), r, k, z))
@@ -584,3 +584,75 @@ def test_garden_point_cloud_cpu_matches_twin() -> None:
     out = render(scene, "cpu")
     assert out.alpha.mean() > 0.5
     assert_render_close(out, twin(scene, torch.float32), 1e-4)
+
+
+# ----------------------------------------------------------------------------------------------------
+# eps2d: the screen-space dilation
+# ----------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("eps2d", [0.0, 0.1, 0.3, 2.0])
+def test_eps2d_cpu_matches_twin_and_brute_force(eps2d: float) -> None:
+    scene = random_scene(20, 200, 40, 32, aniso=True)
+    assert_render_close(
+        rasterize(**scene, backend="cpu", eps2d=eps2d), twin(scene, torch.float32, eps2d=eps2d), 1e-4
+    )
+    assert_render_close(
+        rasterize(**scene, backend="torch", eps2d=eps2d), twin(scene, torch.float32, eps2d=eps2d), 1e-6
+    )
+    tiny = random_scene(21, 12, 32, 24, aniso=True, f=30.0)
+    ref = brute_force(tiny, eps2d=eps2d)
+    assert_render_close(twin(tiny, torch.float64, eps2d=eps2d), ref, 1e-9)
+    assert_render_close(rasterize(**tiny, backend="cpu", eps2d=eps2d), ref, 2e-5)
+
+
+@pytest.mark.parametrize("backend", ["cpu", "torch"])
+def test_eps2d_sets_the_drawn_width(backend: str) -> None:
+    """One Gaussian on a pixel centre: α one pixel away is o·exp(−½ / (s² + eps2d)) with s in pixels."""
+    s_px, o = 0.5, 0.9
+    for eps2d in (0.0, 0.1, 2.0):
+        out = rasterize(
+            **single(0.0, 0.0, 2.0, s_px * 2.0 / 100.0, o, K_SMALL, 32, 24), backend=backend, eps2d=eps2d
+        )
+        assert out.alpha[12, 16] == pytest.approx(o, abs=1e-6)
+        assert out.alpha[12, 17] == pytest.approx(o * math.exp(-0.5 / (s_px**2 + eps2d)), rel=1e-4)
+
+
+@pytest.mark.parametrize("backend", ["cpu", "torch"])
+def test_eps2d_default_is_0_3(backend: str) -> None:
+    scene = random_scene(22, 80, 24, 24)
+    a, b = rasterize(**scene, backend=backend), rasterize(**scene, backend=backend, eps2d=0.3)
+    for x, y in zip((a.rgb, a.alpha, a.depth), (b.rgb, b.alpha, b.depth), strict=True):
+        np.testing.assert_array_equal(x, y)
+    c = rasterize(**scene, backend=backend, eps2d=0.1)
+    assert np.abs(c.rgb - a.rgb).max() > 1e-3  # and the argument is used
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -1.0, -1e-9, 1e3, 100.5, "x", None, [0.3, 0.3]])
+def test_eps2d_invalid_is_an_input_error(bad) -> None:
+    scene = random_scene(23, 10, 16, 16)
+    with pytest.raises(InputError, match="eps2d") as info:
+        rasterize(**scene, backend="cpu", eps2d=bad)
+    assert "\n" not in str(info.value)
+
+
+def test_eps2d_accepts_the_bounds() -> None:
+    scene = random_scene(24, 10, 16, 16)
+    for ok in (0, 100, "0.5", np.float32(1.0)):
+        rasterize(**scene, backend="cpu", eps2d=ok)
+
+
+@pytest.mark.parametrize("eps2d", [0.1, 2.0])
+def test_eps2d_reaches_the_gsplat_glue(monkeypatch: pytest.MonkeyPatch, eps2d: float) -> None:
+    from gsdit.render.gsplat_backend import rasterize_gsplat
+
+    monkeypatch.setitem(sys.modules, "gsplat", _fake_gsplat("1.5.3"))
+    scene = random_scene(25, 30, 32, 24, aniso=True, f=30.0)
+    scene["opacities"] = np.minimum(scene["opacities"], 0.99)
+    t = {
+        k: torch.as_tensor(np.asarray(v), dtype=torch.float32)
+        for k, v in scene.items()
+        if k not in ("width", "height")
+    }
+    got = rasterize_gsplat(
+        t["means"], t["colors"], t["opacities"], t["scales"], t["K"], 32, 24, t["background"], eps2d
+    )  # fmt: skip
+    assert_render_close(tuple(x.numpy() for x in got), twin(scene, torch.float32, eps2d=eps2d), 1e-5)
