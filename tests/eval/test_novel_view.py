@@ -61,3 +61,20 @@ def test_novel_view_rgbd():
 def test_novel_view_argument_checks(kwargs, needle):
     with pytest.raises(InputError, match=needle):
         eval_novel_view(**kwargs)
+
+
+def test_novel_view_synth_with_references_from_the_cli(tmp_path, capsys):
+    import json
+
+    from cli_run import run
+
+    out = tmp_path / "nv.json"
+    argv = ["eval", "novel-view", "--data", "synth", "--videos", "1", "--frames", "8", "--size", "64"]
+    code, _, err = run([*argv, "--references", "2", "--json", out], capsys)
+    assert code == 0, err
+    rep = json.loads(out.read_text())
+    assert rep["protocol"]["field"] == "multi-reference (2)" and rep["protocol"]["tracks"] == "gt"
+    assert all(r["references"] == [0, 7] for r in rep["runs"]) and len(rep["runs"]) == 8
+    assert rep["curves"]["coverage"][0] > 0.99  # frame 0: the source camera
+    code, _, err = run([*argv, "--references", "nope", "--json", tmp_path / "bad.json"], capsys)
+    assert code == 2 and "--references" in err and not (tmp_path / "bad.json").exists()
