@@ -9,7 +9,10 @@ Scenes (one process, every backend on the same arrays):
    plane and three spheres, colours from a stripe/checker pattern), lifted to 3D with σ = 0.6·z/f
    (isotropic, ~0.6 px on screen), opacity 0.9, seen from a camera rotated 5° about the vertical axis
    through the point (0, 0, 3) m and shifted by (0.1, −0.05, 0) m.
-2. ``garden``: the real Mip-NeRF 360 garden point cloud (``../shared/data/garden/test_garden.npz``,
+2. ``depth-320x512-4-references``: what a 4-reference field (:mod:`gsdit.field.multi`) draws at one
+   time — the 320×512 scene in 4 slightly moved copies, each pixel's point kept by one copy (its owner)
+   and by a second copy for 10 % of the pixels (1.1× the Gaussians of one reference).
+3. ``garden``: the real Mip-NeRF 360 garden point cloud (``../shared/data/garden/test_garden.npz``,
    138,766 points) in camera 0, at its native 648×420. Gaussians are isotropic with σ = 0.6 × the mean
    distance to the 3 nearest neighbours (scipy cKDTree), clipped to [0.2, 5] px at the point's depth, and
    opacity 0.9. Skipped when the file is absent.
@@ -92,6 +95,27 @@ def make_depth_scene(height: int, width: int, k: float = 0.6, rot_deg: float = 5
         height=height,
         background=np.zeros(3, f32),
     )
+
+
+def make_multi_reference_scene(height: int, width: int, refs: int = 4, overlap: float = 0.1) -> Scene:
+    """What a multi-reference field draws at one time: ``refs`` copies of the depth scene (each as if
+    reprojected from another reference frame: a small rigid motion of its own), of which each pixel's
+    surface point is kept in one copy (the owner, chosen at random) and in a second one with probability
+    ``overlap`` (points near ownership boundaries that two references both keep)."""
+    base = make_depth_scene(height, width)
+    n = len(base["means"])
+    rng = np.random.default_rng(0)
+    owner = rng.integers(0, refs, n)
+    second = np.where(rng.random(n) < overlap, (owner + 1 + rng.integers(0, refs - 1, n)) % refs, -1)
+    parts = {k: [] for k in ("means", "colors", "opacities", "scales")}
+    for r in range(refs):
+        keep = (owner == r) | (second == r)
+        a = np.deg2rad(0.2 * r)
+        R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+        parts["means"].append((base["means"][keep] @ R.T + 0.002 * r).astype(np.float32))
+        for k in ("colors", "opacities", "scales"):
+            parts[k].append(base[k][keep])
+    return {**base, **{k: np.concatenate(v) for k, v in parts.items()}}
 
 
 def load_garden(path: Path = GARDEN) -> Scene | None:
@@ -371,6 +395,7 @@ def run(quick: bool = False, twin_threads: int = 1, rgbd: bool = True) -> dict[s
     if not quick:
         results["compile"]["cold_compile_s"] = cold_compile_seconds()
     scenes = [(f"depth-{h}x{w}", make_depth_scene(h, w)) for h, w in ((320, 512), (480, 854))]
+    scenes.append(("depth-320x512-4-references", make_multi_reference_scene(320, 512)))
     garden = load_garden()
     if garden is not None:
         scenes.append(("garden", garden))
