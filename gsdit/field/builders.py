@@ -108,8 +108,10 @@ def from_depth(
         raise InputError("depth has no valid (finite, positive) value")
     z = np.where(valid, depth, 0.0)
     positions = unproject(pixel_grid(H, W)[None], z, K).astype(np.float32).reshape(T, H * W, 3)
-    z_med = np.nanmedian(np.where(valid, depth, np.nan), axis=0)  # [H, W]
-    z_med = np.where(np.isfinite(z_med), z_med, np.nanmedian(depth[valid])).reshape(-1)
+    ever = valid.any(axis=0)  # pixels with a depth in some frame (the others get the clip's median)
+    z_med = np.full((H, W), np.median(depth[valid]), np.float64)
+    z_med[ever] = np.nanmedian(np.where(valid[:, ever], depth[:, ever], np.nan), axis=0)
+    z_med = z_med.reshape(-1)
     return PseudoGaussianField(
         positions=positions,
         colors=_colors(frames).reshape(T, H * W, 3),
