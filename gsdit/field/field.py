@@ -58,6 +58,7 @@ class FrameGaussians:
     opacities: np.ndarray  # [M] float32
     scales: np.ndarray  # [M] or [M, 3] float32
     footprint: np.ndarray | None = None  # [M] float32 metres per source pixel at the Gaussian's reference
+    index: np.ndarray | None = None  # [M] int64 which Gaussians of the field these are (None: all, in order)
 
 
 @dataclass(frozen=True)
@@ -223,7 +224,10 @@ class PseudoGaussianField:
         foot = self.footprints(pos)
         if keep is None or keep.all():
             return FrameGaussians(pos, colors, self.opacities, self.scales, foot)
-        return FrameGaussians(pos[keep], colors[keep], self.opacities[keep], self.scales[keep], foot[keep])
+        idx = np.flatnonzero(keep)
+        return FrameGaussians(
+            pos[idx], colors[idx], self.opacities[idx], self.scales[idx], foot[idx], idx.astype(np.int64)
+        )
 
     def with_positions(self, positions: np.ndarray) -> PseudoGaussianField:
         return replace(self, positions=positions)

@@ -9,7 +9,7 @@ import numpy as np
 
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
-from gsdit.field.sizing import NORMALISE_FROM, RENDER_EPS2D, SIZINGS, adaptive_scales
+from gsdit.field.sizing import NORMALISE_FROM, RENDER_EPS2D, SIZINGS, adaptive_scales, grid_stretch
 from gsdit.render import MAX_PIXELS, rasterize
 
 __all__ = ["RenderedVideo", "render_field", "source_times"]
@@ -97,14 +97,20 @@ def render_field(
     for i in range(n):
         g = field.frame(int(np.floor(times[i])), time=times[i])
         w2c = np.linalg.inv(cams[i])
-        if np.array_equal(w2c, np.eye(4)):  # the source camera (the viewer's look-through, checks)
+        source_view = np.array_equal(w2c, np.eye(4))
+        if source_view:  # the source camera (the viewer's look-through, checks)
             means = g.means
         else:
             means = g.means @ w2c[:3, :3].T.astype(np.float32) + w2c[:3, 3].astype(np.float32)
         kw = {}
         if sizing == "adaptive":
             f_out = 0.5 * (Ks[i][0, 0] + Ks[i][1, 1])
-            scales = adaptive_scales(g.footprint, means[:, 2], f_out)
+            stretch = None
+            if not (source_view and np.allclose(Ks[i], field.K)):  # the source view: 1 px apart by design
+                stretch = grid_stretch(
+                    means, Ks[i], g.footprint, g.index, field.num_gaussians, field.image_size
+                )
+            scales = adaptive_scales(g.footprint, means[:, 2], f_out, stretch=stretch)
             kw["eps2d"] = RENDER_EPS2D
         else:
             scales = g.scales

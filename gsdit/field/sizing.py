@@ -30,6 +30,12 @@ KAPPA 0.45: 39.8 / 33.7 / 0.715 (camel), 36.8 / 31.7 / 0.788 (synth 0);
 the former fixed 0.6 px sizes with the 0.3 px² dilation: 23.8 / 24.6 dB on camel.
 ``benchmarks/fields.py`` measures the chosen values on every clip.
 
+A surface the source camera sees obliquely and the new camera faces spreads its Gaussians further apart in
+one direction than the isotropic m says; :func:`grid_stretch` measures, per Gaussian, how far its
+source-grid neighbours on the same surface land in the new view, and m is the larger of the two (synthetic
+arcball:30, seeds 0 and 1: coverage 0.786 → 0.790 and 0.767 → 0.776; the former fixed sizes cover 1 %
+more, by smearing depth edges into the holes, at 6 dB less PSNR over covered pixels).
+
 The renderer (:func:`gsdit.field.render.render_field`) also normalises colour by coverage where the
 coverage is at least ``NORMALISE_FROM`` (see there), so the slight coverage dips between Gaussians of a
 magnified surface do not darken it into a lattice.
@@ -41,13 +47,66 @@ import numpy as np
 
 from gsdit.render.constants import NEAR_PLANE
 
-__all__ = ["SIZINGS", "SHARP_PX", "KAPPA", "RENDER_EPS2D", "NORMALISE_FROM", "adaptive_scales"]
+__all__ = [
+    "SIZINGS",
+    "SHARP_PX",
+    "KAPPA",
+    "RENDER_EPS2D",
+    "NORMALISE_FROM",
+    "adaptive_scales",
+    "grid_stretch",
+]
 
 SIZINGS = ("adaptive", "fixed")
 KAPPA = 0.4  # total screen standard deviation per output pixel of spacing between neighbours
 SHARP_PX = 0.1  # floor of the Gaussian's own screen standard deviation (px), before the dilation
 RENDER_EPS2D = 0.1  # px²: the dilation adaptive sizing draws with (3DGS: 0.3)
 NORMALISE_FROM = 0.5  # coverage above which colour is divided by coverage
+
+
+SAME_SURFACE = 0.1  # neighbours whose source footprints differ by more than this (relative) are an edge
+
+
+def grid_stretch(
+    means: np.ndarray,  # [M, 3] in the output camera
+    K: np.ndarray,  # [3, 3] output intrinsics
+    footprint: np.ndarray,  # [M] source footprints (their ratio tells a depth edge)
+    index: np.ndarray | None,  # [M] Gaussian ids (None: 0..M-1)
+    num_gaussians: int,
+    image_size: tuple[int, int],
+) -> np.ndarray | None:  # [M] float32 output pixels between a Gaussian and its farthest grid neighbour
+    """How far apart, in output pixels, each Gaussian and its source-grid neighbours (the pixels left,
+    right, above and below it in its reference frame) land — the local stretch of the surface in the new
+    view, which the isotropic magnification misses where a surface seen obliquely from the source camera
+    faces the new one. Neighbours across a depth edge (footprints differing by more than
+    ``SAME_SURFACE``) or not drawn do not count. None when the field is not whole grids of
+    ``image_size`` (then only the isotropic magnification is used)."""
+    H, W = image_size
+    if num_gaussians % (H * W) or H < 2 or W < 2:
+        return None
+    R = num_gaussians // (H * W)
+    idx = np.arange(len(means)) if index is None else index
+    z = means[:, 2]
+    ok = z > NEAR_PLANE
+    zs = np.where(ok, z, 1.0)
+    uv = np.full((num_gaussians, 2), np.nan, np.float32)
+    uv[idx, 0] = np.where(ok, K[0, 0] * means[:, 0] / zs + K[0, 2], np.nan)
+    uv[idx, 1] = np.where(ok, K[1, 1] * means[:, 1] / zs + K[1, 2], np.nan)
+    fp = np.full(num_gaussians, np.nan, np.float32)
+    fp[idx] = footprint
+    uv, fp = uv.reshape(R, H, W, 2), fp.reshape(R, H, W)
+    stretch = np.zeros((R, H, W), np.float32)
+    for axis in (1, 2):
+        a = [slice(None)] * 3
+        b = [slice(None)] * 3
+        a[axis], b[axis] = slice(None, -1), slice(1, None)
+        a, b = tuple(a), tuple(b)
+        d = np.sqrt(((uv[b] - uv[a]) ** 2).sum(-1))
+        same = np.abs(fp[b] - fp[a]) <= SAME_SURFACE * np.minimum(fp[a], fp[b])
+        d = np.where(same & np.isfinite(d), d, 0.0)
+        np.maximum(stretch[a], d, out=stretch[a])
+        np.maximum(stretch[b], d, out=stretch[b])
+    return stretch.reshape(-1)[idx]
 
 
 def adaptive_scales(
@@ -57,9 +116,12 @@ def adaptive_scales(
     kappa: float = KAPPA,
     eps2d: float = RENDER_EPS2D,
     sharp_px: float = SHARP_PX,
+    stretch: np.ndarray | None = None,  # [M] grid_stretch (output px to the farthest neighbour)
 ) -> np.ndarray:  # [M] float32 world standard deviations
     """World standard deviations that draw each Gaussian at the size of the module docstring."""
     z = np.maximum(np.asarray(z_out, np.float32), np.float32(NEAR_PLANE))
     m = np.maximum(np.asarray(footprint, np.float32) * np.float32(f_out) / z, np.float32(1.0))
+    if stretch is not None:
+        m = np.maximum(m, stretch)
     s2 = np.maximum(np.float32(sharp_px) ** 2, (np.float32(kappa) * m) ** 2 - np.float32(eps2d))
     return (np.sqrt(s2) * z / np.float32(f_out)).astype(np.float32)
