@@ -6,19 +6,29 @@ moving object uncovers. A multi-reference field lifts several frames r₁ … r_
 time by its own motion (its dense tracks forward and backward in time, or the camera poses of a static
 scene), and fuses them.
 
-**Ownership.** Every reference knows which of its Gaussians every frame k *sees* (``seen_r[k, n]``: the
-tracks of reference r say point n is visible in frame k; for a static posed scene, point n lands inside
-frame k in front of frame k's depth within 10 %). At time t the references are ranked by their distance
-in time |t − r| (ties: the earlier frame; for a static posed scene by the distance between the cameras,
-:func:`pose_distance`: there the viewpoint, not the time, decides which frame looks most alike). Gaussian n
-of reference r is drawn at time t when it is alive there and no reference ranked before r sees it:
+**Ownership.** At time t the references are ranked by their distance in time |t − r| (ties: the earlier
+frame; for a static posed scene by the distance between the cameras, :func:`pose_distance`: there the
+viewpoint, not the time, decides which frame looks most alike). The nearest owns what it draws; each
+further reference adds only what the ones before it do not draw. Two rules say what "draws" means:
 
-    alive_fused[t, (r, n)] = alive_r[t, n]  and  not any(seen_r[r', n] for r' ranked before r at t)
+- ``surface`` (the default): in camera t at time t, a Gaussian is dropped where a reference ranked before
+  it already puts a Gaussian in the same pixel within ``DEPTH_AGREEMENT`` (10 %) of its depth — the same
+  surface, drawn once. In front of or behind what is drawn there (an occluder only it holds, the
+  background behind a moving object), or outside the frame (what a new camera may see), it stays.
+  This uses only where the Gaussians are at time t, so a drifting track cannot take a surface away.
+  (Where the kept Gaussian lands near the pixel's edge the pixel centre can fall just under half
+  coverage: 22 of 768 pixels in the small posed test scene; variants that keep both there doubled the
+  drawn surface on DAVIS camel and cost 1–3 dB over covered pixels.)
+- ``visibility``: every reference knows which frames see its Gaussians (``seen_r[k, n]``: its tracks say
+  point n is visible in frame k and land within 10 % of frame k's depth; for a posed scene, point n
+  projects in front of frame k's depth within 10 %), and Gaussian n of reference r is drawn at t unless a
+  reference ranked before r sees it:
 
-A surface point seen by a nearer reference is that reference's own pixel, so each surface is drawn once
-(no double layers, no z-fighting between references), and the nearest reference in time — the one whose
-colours and motion are freshest — owns it. What no nearer reference sees (uncovered background, content
-out of its frame, the far side of an occluder) comes from the farther references.
+      alive_fused[t, (r, n)] = alive_r[t, n]  and  not any(seen_r[r', n] for r' ranked before r at t)
+
+  Exact with exact tracks (the nearer reference's own pixel is that point); with a long track that
+  drifts, a nearer reference "sees" a point it does not hold and the point is lost (on DAVIS camel
+  with the shipped D3D-PT the vacated silhouette of an edit filled 0.18 against 0.20 for frame 0 alone).
 
 **Choosing references** (:func:`choose_references`): ``auto`` starts from frame 0 and adds, greedily, the
 frame that the current set covers least (:func:`landing_coverage`: the share of the frame's pixels that a
@@ -191,11 +201,52 @@ def _rank(t: int, refs: list[int], distance: Callable[[int, int], float] = time_
     return sorted(range(len(refs)), key=lambda i: (distance(t, refs[i]), refs[i]))
 
 
+RULES = ("surface", "visibility")
+
+
+def _surface_owners(parts: Sequence[ReferenceField], refs: list[int], distance, alive: list[np.ndarray]):
+    """The ``surface`` rule, in place on ``alive``: at time t, in camera t, references in rank order; a
+    Gaussian is dropped where a reference ranked before it already draws the same pixel within
+    ``DEPTH_AGREEMENT`` of its depth (the same surface). Behind or in front of what is drawn there (an
+    occluded background, an occluder), or outside the frame, it stays."""
+    first = parts[0].field
+    H, W = first.image_size
+    K = first.K
+    T = first.num_frames
+    for t in range(T):
+        front = np.full(H * W, np.inf, np.float32)  # depth of the nearest kept Gaussian per pixel
+        for i in _rank(t, refs, distance):
+            a = alive[i][t]
+            ids = np.flatnonzero(a)
+            p = parts[i].field.positions[t, ids]
+            z = p[:, 2]
+            ok = z > 1e-6
+            zs = np.where(ok, z, 1.0)
+            u = K[0, 0] * p[:, 0] / zs + K[0, 2]
+            v = K[1, 1] * p[:, 1] / zs + K[1, 2]
+            ok &= (u >= 0) & (u < W) & (v >= 0) & (v < H)
+            pix = np.where(ok, v.astype(np.int64) * W + u.astype(np.int64), 0)
+            zf = front[pix]
+            dup = ok & np.isfinite(zf) & (np.abs(z - zf) <= DEPTH_AGREEMENT * zf)
+            a[ids[dup]] = False
+            keep = ok & ~dup
+            np.minimum.at(front, pix[keep], z[keep])
+
+
 def fuse_references(
-    parts: Sequence[ReferenceField], distance: Callable[[int, int], float] = time_distance
+    parts: Sequence[ReferenceField],
+    distance: Callable[[int, int], float] = time_distance,
+    rule: str = "surface",
 ) -> PseudoGaussianField:
     """One field from several references under the ownership rule of the module docstring; ``distance(t,
-    r)`` ranks the references at time t (default: |t − r|; :func:`pose_distance` for posed scenes)."""
+    r)`` ranks the references at time t (default: |t − r|; :func:`pose_distance` for posed scenes).
+
+    ``rule="surface"`` (default) decides at time t in camera t: a reference's Gaussian is dropped where
+    one ranked before it already draws that pixel at the same depth. ``rule="visibility"`` decides from
+    ``seen`` (the tracks' visibility in each reference frame); it is exact with exact tracks, but a long
+    track that drifts makes a nearer reference "see" a point it does not hold, and the point is lost."""
+    if rule not in RULES:
+        raise InputError(f"fuse_references rule must be one of {', '.join(RULES)}, got {rule!r}")
     if not parts:
         raise InputError("fuse_references needs at least one reference")
     first = parts[0].field
@@ -213,14 +264,18 @@ def fuse_references(
     refs = [p.frame for p in parts]
     if len(set(refs)) != len(refs):
         raise InputError(f"fuse_references: reference frames repeat ({refs})")
-    alive = []
-    for i, p in enumerate(parts):
-        a = np.ones((T, p.field.num_gaussians), bool) if p.field.alive is None else p.field.alive.copy()
-        for t in range(T):
-            order = _rank(t, refs, distance)
-            for j in order[: order.index(i)]:  # the references ranked before this one at time t
-                a[t] &= ~p.seen[refs[j]]
-        alive.append(a)
+    alive = [
+        np.ones((T, p.field.num_gaussians), bool) if p.field.alive is None else p.field.alive.copy()
+        for p in parts
+    ]
+    if rule == "surface":
+        _surface_owners(parts, refs, distance, alive)
+    else:
+        for i, p in enumerate(parts):
+            for t in range(T):
+                order = _rank(t, refs, distance)
+                for j in order[: order.index(i)]:  # the references ranked before this one at time t
+                    alive[i][t] &= ~p.seen[refs[j]]
     cat = np.concatenate
     return PseudoGaussianField(
         positions=cat([p.field.positions for p in parts], axis=1),
@@ -276,6 +331,7 @@ def choose_references(
     max_refs: int = AUTO_MAX,
     on_step: Callable[[list[int], np.ndarray], None] | None = None,
     distance: Callable[[int, int], float] = time_distance,
+    rule: str = "surface",
 ) -> tuple[PseudoGaussianField, list[int], list[np.ndarray]]:
     """Greedy ``auto``: frame 0, then the least-covered frame, until all reach ``coverage`` or ``max_refs``.
 
@@ -284,7 +340,7 @@ def choose_references(
     parts = [build(0)]
     history = []
     while True:
-        fused = fuse_references(parts, distance)
+        fused = fuse_references(parts, distance, rule)
         cov = landing_coverage(fused)
         history.append(cov)
         refs = [p.frame for p in parts]

@@ -363,6 +363,7 @@ class ViewerApp:
             if pending:
                 try:
                     self.gui_image.image = self.look_through()
+                    self.server.flush()  # send now, not at the end of viser's 1/60 s message window
                 except InputError as e:
                     self._status(f"error: {e}")
                 continue
