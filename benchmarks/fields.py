@@ -300,7 +300,11 @@ def sec_davis():
                 ReferenceField(from_tracks(tr, rgb, K=K), seen_by_tracks(tr.visible, tr.xy, tr.depth, depth))
             )
         track_s = time.perf_counter() - t0
-        fields = {"single (frame 0)": parts[0].field, "5 references": fuse_references(parts)}
+        fields = {
+            "single (frame 0)": parts[0].field,
+            "5 references": fuse_references(parts),
+            "5 references, visibility rule": fuse_references(parts, rule="visibility"),
+        }
         row = {"track_s_per_reference": track_s / len(refs)}
         lift = RigidEdit(rotation_deg=0.0, axis=(0, 1, 0), translation=(0.0, -4.0, 0.0), start=0, end=0)
         for name, fld in fields.items():
@@ -309,7 +313,9 @@ def sec_davis():
             e = apply_rigid_edit(fld, reference_mask(fld, m), lift)
             ve = render_field(e, identity(range(T)))
             filled = [float((ve.alpha[t][m[t]] >= 0.5).mean()) for t in range(T)]
+            r8 = v.rgb_uint8()
             row[name] = {
+                "psnr_covered": float(np.mean([psnr(r8[t], rgb[t], v.alpha[t] >= 0.5) for t in range(T)])),
                 "coverage": {str(t): float(cov[t]) for t in (12, 24, 36, 48)},
                 "vacated_filled": {str(t): filled[t] for t in (0, 12, 24, 36, 48)},
                 "vacated_filled_mean": float(np.mean(filled)),
@@ -501,8 +507,9 @@ def markdown(res) -> str:
             "",
         ]
         L += [
-            "| clip | field | coverage 12 / 24 / 36 / 48 | vacated filled 0 / 12 / 24 / 36 / 48 (mean) |",
-            "| --- | --- | --- | --- |",
+            "| clip | field | coverage 12 / 24 / 36 / 48 | PSNR covered "
+            "| vacated filled 0 / 12 / 24 / 36 / 48 (mean) |",
+            "| --- | --- | --- | --- | --- |",
         ]
         for seq, row in res["davis"].items():
             for name, v in row.items():
@@ -510,7 +517,8 @@ def markdown(res) -> str:
                     continue
                 c = " / ".join(_f(v["coverage"][k], 3) for k in ("12", "24", "36", "48"))
                 f = " / ".join(_f(v["vacated_filled"][k], 2) for k in ("0", "12", "24", "36", "48"))
-                L += [f"| {seq} | {name} | {c} | {f} ({_f(v['vacated_filled_mean'], 2)}) |"]
+                p = _f(v.get("psnr_covered"))
+                L += [f"| {seq} | {name} | {c} | {p} | {f} ({_f(v['vacated_filled_mean'], 2)}) |"]
         L += [""]
     if "speed" in res:
         L += ["## Render speed (s per frame, best of 2, one process)", ""]
