@@ -413,6 +413,11 @@ def _f(x, nd=2):
     return "—" if x is None else f"{x:.{nd}f}"
 
 
+def _head(L: list[str], title: str, columns: list[str]) -> None:
+    """A section title and the header of its table."""
+    L += [f"## {title}", "", "| " + " | ".join(columns) + " |", "|" + " --- |" * len(columns)]
+
+
 def markdown(res) -> str:
     L = ["# Pseudo 4D field: sizing, time, multi-reference coverage, speed, storage", ""]
     L += [f"Command: `{res.get('command', '')}` (sections: {', '.join(res.get('sections_run', []))})", ""]
@@ -441,11 +446,11 @@ def markdown(res) -> str:
             ]
         L += [""]
     if "zoom" in res:
-        L += ["## zoom 1.5 against the magnified source frame, every frame (PSNR dB) and coverage", ""]
-        L += [
-            "| clip | sizing | min PSNR | mean PSNR | zoom coverage | dolly-zoom:0.4 coverage |",
-            "| --- | --- | --- | --- | --- | --- |",
-        ]
+        _head(
+            L,
+            "zoom 1.5 against the magnified source frame, every frame (PSNR dB) and coverage",
+            ["clip", "sizing", "min PSNR", "mean PSNR", "zoom coverage", "dolly-zoom:0.4 coverage"],
+        )
         for seq, row in res["zoom"].items():
             for sizing, v in row.items():
                 L += [
@@ -469,11 +474,11 @@ def markdown(res) -> str:
             ]
         L += [""]
     if "rgbd" in res:
-        L += ["## RGB-D recording rendered into its real cameras (coverage / PSNR over covered pixels)", ""]
-        L += [
-            "| field | frame 20 | frame 60 | frame 95 | mean coverage | build s |",
-            "| --- | --- | --- | --- | --- | --- |",
-        ]
+        _head(
+            L,
+            "RGB-D recording rendered into its real cameras (coverage / PSNR over covered pixels)",
+            ["field", "frame 20", "frame 60", "frame 95", "mean coverage", "build s"],
+        )
         for name, row in res["rgbd"].items():
             cells = []
             for k in ("20", "60", "95"):
@@ -488,11 +493,11 @@ def markdown(res) -> str:
             ]
         L += [""]
     if "synth" in res:
-        L += ["## Synthetic arcball protocol (8 held-out scenes × 8 directions, exact ground truth)", ""]
-        L += [
-            "| field | last-frame PSNR | mean coverage | mean PSNR (all pixels) | PSNR covered | s |",
-            "| --- | --- | --- | --- | --- | --- |",
-        ]
+        _head(
+            L,
+            "Synthetic arcball protocol (8 held-out scenes × 8 directions, exact ground truth)",
+            ["field", "last-frame PSNR", "mean coverage", "mean PSNR (all pixels)", "PSNR covered", "s"],
+        )
         for name, row in res["synth"].items():
             L += [
                 f"| {name} | {_f(row['last_frame_psnr'])} | {_f(row['mean_coverage'], 3)} | "

@@ -266,12 +266,12 @@ def _fake_gsplat(version: str) -> types.ModuleType:
     return fake
 
 
-@pytest.mark.parametrize("version", ["1.4.0", "1.5.3"])
-def test_gsplat_backend_glue_with_a_fake_gsplat(monkeypatch: pytest.MonkeyPatch, version: str) -> None:
+def _through_fake_gsplat(monkeypatch, version: str, seed: int, n: int, *eps2d: float):
+    """A random 32×24 scene through the gsplat glue with a stand-in gsplat: (scene, tensors, output)."""
     from gsdit.render.gsplat_backend import rasterize_gsplat
 
     monkeypatch.setitem(sys.modules, "gsplat", _fake_gsplat(version))
-    scene = random_scene(8, 40, 32, 24, aniso=True, f=30.0)
+    scene = random_scene(seed, n, 32, 24, aniso=True, f=30.0)
     scene["opacities"] = np.minimum(scene["opacities"], 0.99)
     t = {
         k: torch.as_tensor(np.asarray(v), dtype=torch.float32)
@@ -279,8 +279,16 @@ def test_gsplat_backend_glue_with_a_fake_gsplat(monkeypatch: pytest.MonkeyPatch,
         if k not in ("width", "height")
     }
     got = rasterize_gsplat(
-        t["means"], t["colors"], t["opacities"], t["scales"], t["K"], 32, 24, t["background"]
+        t["means"], t["colors"], t["opacities"], t["scales"], t["K"], 32, 24, t["background"], *eps2d
     )  # fmt: skip
+    return scene, t, got
+
+
+@pytest.mark.parametrize("version", ["1.4.0", "1.5.3"])
+def test_gsplat_backend_glue_with_a_fake_gsplat(monkeypatch: pytest.MonkeyPatch, version: str) -> None:
+    from gsdit.render.gsplat_backend import rasterize_gsplat
+
+    scene, t, got = _through_fake_gsplat(monkeypatch, version, 8, 40)
     assert_render_close(tuple(x.numpy() for x in got), twin(scene, torch.float32), 1e-5)
     empty = rasterize_gsplat(
         *(x[:0] for x in (t["means"], t["colors"], t["opacities"], t["scales"])),
@@ -642,17 +650,6 @@ def test_eps2d_accepts_the_bounds() -> None:
 
 @pytest.mark.parametrize("eps2d", [0.1, 2.0])
 def test_eps2d_reaches_the_gsplat_glue(monkeypatch: pytest.MonkeyPatch, eps2d: float) -> None:
-    from gsdit.render.gsplat_backend import rasterize_gsplat
 
-    monkeypatch.setitem(sys.modules, "gsplat", _fake_gsplat("1.5.3"))
-    scene = random_scene(25, 30, 32, 24, aniso=True, f=30.0)
-    scene["opacities"] = np.minimum(scene["opacities"], 0.99)
-    t = {
-        k: torch.as_tensor(np.asarray(v), dtype=torch.float32)
-        for k, v in scene.items()
-        if k not in ("width", "height")
-    }
-    got = rasterize_gsplat(
-        t["means"], t["colors"], t["opacities"], t["scales"], t["K"], 32, 24, t["background"], eps2d
-    )  # fmt: skip
+    scene, _, got = _through_fake_gsplat(monkeypatch, "1.5.3", 25, 30, eps2d)
     assert_render_close(tuple(x.numpy() for x in got), twin(scene, torch.float32, eps2d=eps2d), 1e-5)
