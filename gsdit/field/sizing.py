@@ -32,7 +32,10 @@ the former fixed 0.6 px sizes with the 0.3 px² dilation: 23.8 / 24.6 dB on came
 
 A surface the source camera sees obliquely and the new camera faces spreads its Gaussians further apart in
 one direction than the isotropic m says; :func:`grid_stretch` measures, per Gaussian, how far its
-source-grid neighbours on the same surface land in the new view, and m is the larger of the two (synthetic
+source-grid neighbours on the same surface land in the new view, and m is the larger of the two, the
+stretch capped at ``MAX_STRETCH`` (2) times the isotropic m — the jitter of estimated tracks would
+otherwise read as stretch and bloat every Gaussian, 1.43× the render time of fixed sizes on D3D-PT tracks
+of DAVIS camel (synthetic
 arcball:30, seeds 0 and 1: coverage 0.786 → 0.790 and 0.767 → 0.776; the former fixed sizes cover 1 %
 more, by smearing depth edges into the holes, at 6 dB less PSNR over covered pixels).
 
@@ -64,6 +67,7 @@ RENDER_EPS2D = 0.1  # px²: the dilation adaptive sizing draws with (3DGS: 0.3)
 NORMALISE_FROM = 0.5  # coverage above which colour is divided by coverage
 
 
+MAX_STRETCH = 2.0  # the grid stretch may at most double the isotropic magnification
 SAME_SURFACE = 0.1  # neighbours whose source footprints differ by more than this (relative) are an edge
 
 
@@ -121,7 +125,7 @@ def adaptive_scales(
     """World standard deviations that draw each Gaussian at the size of the module docstring."""
     z = np.maximum(np.asarray(z_out, np.float32), np.float32(NEAR_PLANE))
     m = np.maximum(np.asarray(footprint, np.float32) * np.float32(f_out) / z, np.float32(1.0))
-    if stretch is not None:
-        m = np.maximum(m, stretch)
+    if stretch is not None:  # at most MAX_STRETCH × the isotropic one: noisy tracks must not bloat
+        m = np.maximum(m, np.minimum(stretch, np.float32(MAX_STRETCH) * m))
     s2 = np.maximum(np.float32(sharp_px) ** 2, (np.float32(kappa) * m) ** 2 - np.float32(eps2d))
     return (np.sqrt(s2) * z / np.float32(f_out)).astype(np.float32)
