@@ -345,7 +345,7 @@ def rgbd_novel_views(path: Path = RGBD) -> dict[str, Any] | None:
     p = np.array([r["psnr"] for r in rows])
     c = np.array([r["coverage"] for r in rows])
     return dict(
-        data=str(path),
+        data=os.path.relpath(path, ROOT),  # no machine folders in committed results
         frames=[int(ks[0]), int(ks[-1])],
         frame20=rows[19],
         psnr_mean=float(np.nanmean(p)),
