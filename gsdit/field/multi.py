@@ -43,9 +43,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gsdit.camera.trajectory import Trajectory
 from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
 from gsdit.field.field import PseudoGaussianField
+from gsdit.field.render import render_field
 
 __all__ = [
     "AUTO_COVERAGE",
@@ -315,9 +317,6 @@ def landing_coverage(field: PseudoGaussianField) -> np.ndarray:  # [T]
 def source_coverage(field: PseudoGaussianField, frames: Sequence[int] | None = None) -> np.ndarray:
     """Coverage (fraction of pixels with α ≥ 0.5) of the field rendered at each source frame's own camera
     and time; ``frames`` default: all."""
-    from gsdit.camera import Trajectory  # noqa: PLC0415 - camera imports field's users; keep field a leaf
-    from gsdit.field.render import render_field  # noqa: PLC0415 - render imports this module's package
-
     ks = list(range(field.num_frames)) if frames is None else [int(k) for k in frames]
     eye = np.broadcast_to(np.eye(4), (len(ks), 4, 4)).copy()
     out = render_field(field, Trajectory(eye, None, np.asarray(ks, float), "relative", "source"))
