@@ -39,8 +39,6 @@ from gsdit.field.multi import (
     choose_references,
     fuse_references,
     parse_references,
-    seen_by_poses,
-    seen_by_tracks,
 )
 from gsdit.io.rgbd import load_rgbd_folder
 from gsdit.render.rasterize import BACKENDS, gsplat_available
@@ -124,7 +122,7 @@ def _synth_field(kind: str, tracks_method: str, render, scene, K, references=Non
             else:
                 tr = track(render.rgb, render.depth, K, r, method=tracks_method)
             f = from_tracks(tr, render.rgb, K=K)
-            return ReferenceField(f, seen_by_tracks(tr.visible, tr.xy, tr.depth, render.depth))
+            return ReferenceField(f)
 
         return _multi(references, build, render.rgb.shape[0])
     if kind == "depth":
@@ -317,7 +315,7 @@ def _novel_view_rgbd(path, stride, max_frames, backend, progress, references=Non
 
         def build(r: int) -> ReferenceField:
             f = from_reference_frame(frames, depth, clip.K, c2w, reference=r)
-            return ReferenceField(f, seen_by_poses(f, depth))
+            return ReferenceField(f)
 
         fld, refs = _multi(references, build, len(idx))
     traj = Trajectory(c2w=c2w, mode="global", name="recorded cameras")

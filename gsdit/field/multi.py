@@ -74,7 +74,7 @@ class ReferenceField:
     """A single-reference track field and which frames see each of its Gaussians."""
 
     field: PseudoGaussianField  # reference = r for every Gaussian
-    seen: np.ndarray  # [T, N] bool: frame k sees Gaussian n
+    seen: np.ndarray | None = None  # [T, N] bool: frame k sees Gaussian n (the visibility rule needs it)
 
     @property
     def frame(self) -> int:
@@ -259,7 +259,10 @@ def fuse_references(
             raise InputError("fuse_references takes single-reference track fields (reference, footprint)")
         if f.num_frames != T or f.image_size != first.image_size or f.colors.ndim != 2:
             raise InputError("fuse_references: references must share frames, image size and [N,3] colours")
-        if p.seen.shape != (T, f.num_gaussians):
+        if p.seen is None:
+            if rule == "visibility":
+                raise InputError("fuse_references: the visibility rule needs every reference's seen")
+        elif p.seen.shape != (T, f.num_gaussians):
             raise InputError(f"fuse_references: seen must be [{T},{f.num_gaussians}], got {p.seen.shape}")
     if len(parts) == 1:
         return first

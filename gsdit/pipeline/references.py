@@ -21,8 +21,6 @@ from gsdit.field.multi import (
     fuse_references,
     parse_references,
     pose_distance,
-    seen_by_poses,
-    seen_by_tracks,
     time_distance,
 )
 from gsdit.io.clip import Clip
@@ -106,7 +104,7 @@ def build_multi_reference(
 def _pose_builder(clip: Clip, opts: FieldOptions):
     def build(r: int) -> ReferenceField:
         f = from_reference_frame(clip.frames, clip.depth, clip.K, clip.c2w, reference=r, opacity=opts.opacity)
-        return ReferenceField(f, seen_by_poses(f, clip.depth))
+        return ReferenceField(f)  # the surface rule needs no seen (seen_by_poses for the visibility rule)
 
     return build
 
@@ -122,6 +120,6 @@ def _track_builder(clip: Clip, opts: FieldOptions, progress):
         if task is not None:
             progress.update(task, total=1, completed=1)
         f = from_tracks(tr, clip.frames, K=clip.K, opacity=opts.opacity, keep_occluded=not opts.drop_occluded)
-        return ReferenceField(f, seen_by_tracks(tr.visible, tr.xy, tr.depth, clip.depth))
+        return ReferenceField(f)  # the surface rule needs no seen (seen_by_tracks for the visibility rule)
 
     return build
