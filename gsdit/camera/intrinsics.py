@@ -89,3 +89,18 @@ def unproject(
     x = (xy[..., 0] - K[0, 2]) / K[0, 0] * depth
     y = (xy[..., 1] - K[1, 2]) / K[1, 1] * depth
     return np.stack([x, y, depth], axis=-1)
+
+
+def project(
+    points: np.ndarray,  # [..., 3] camera coordinates
+    K: np.ndarray,  # [3, 3]
+    near: float = 1e-6,
+) -> tuple[np.ndarray, np.ndarray]:  # xy [..., 2] continuous image coordinates, in_front [...] bool
+    """The inverse of :func:`unproject`: x = fx·X/z + cx, y = fy·Y/z + cy for points with z > ``near``
+    (``in_front``); points behind get finite placeholder coordinates (those of z = 1) to be masked out."""
+    z = points[..., 2]
+    in_front = z > near
+    zs = np.where(in_front, z, 1.0)
+    x = K[0, 0] * points[..., 0] / zs + K[0, 2]
+    y = K[1, 1] * points[..., 1] / zs + K[1, 2]
+    return np.stack([x, y], axis=-1), in_front

@@ -76,13 +76,14 @@ def _colors(frames: np.ndarray) -> np.ndarray:
     return np.clip(frames.astype(np.float32), 0.0, 1.0)
 
 
+def _footprint(z: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Metres per source pixel at depth z: z / f (f the mean focal length)."""
+    return np.maximum(z, 1e-6).astype(np.float32) / np.float32(0.5 * (K[0, 0] + K[1, 1]))
+
+
 def _scales(z: np.ndarray, K: np.ndarray, scale_px: float) -> np.ndarray:
     f = 0.5 * (K[0, 0] + K[1, 1])
     return (scale_px * z / f).astype(np.float32)
-
-
-def _footprint(z: np.ndarray, K: np.ndarray) -> np.ndarray:
-    return np.maximum(z, 1e-6).astype(np.float32) / np.float32(0.5 * (K[0, 0] + K[1, 1]))
 
 
 def from_depth(

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gsdit.camera.intrinsics import project
 from gsdit.camera.trajectory import Trajectory
 from gsdit.core.depth import valid_depth
 from gsdit.errors import InputError
@@ -159,19 +160,10 @@ def seen_by_poses(
     """Frame k sees a point of a static posed field when the point, in camera k, lands inside the image
     in front of a valid depth and within ``tolerance`` (relative) of it."""
     T, N = field.num_frames, field.num_gaussians
-    H, W = field.image_size
-    K = field.K
     seen = np.zeros((T, N), bool)
     for k in range(T):
-        p = field.positions[k]
-        z = p[:, 2]
-        ok = z > 1e-6
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = K[0, 0] * p[:, 0] / z + K[0, 2]
-            v = K[1, 1] * p[:, 1] / z + K[1, 2]
-        ok &= np.isfinite(u) & np.isfinite(v) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
-        j = np.where(ok, u, 0).astype(np.int64)
-        i = np.where(ok, v, 0).astype(np.int64)
+        z = field.positions[k][:, 2]
+        ok, i, j = _landing(field.positions[k], field.K, field.image_size)
         d = depth[k][i, j]
         ok &= valid_depth(d) & (np.abs(z - d) <= tolerance * np.maximum(d, 1e-6))
         if field.alive is not None:
@@ -198,6 +190,15 @@ def pose_distance(c2w: np.ndarray, metres_per_radian: float = 1.0) -> Callable[[
     return distance
 
 
+def _landing(p: np.ndarray, K: np.ndarray, image_size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where camera-space points land: (inside the image and in front, row, column), 0 where not."""
+    H, W = image_size
+    xy, ok = project(p, K)
+    u, v = xy[:, 0], xy[:, 1]
+    ok &= np.isfinite(u) & np.isfinite(v) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+    return ok, np.where(ok, v, 0).astype(np.int64), np.where(ok, u, 0).astype(np.int64)
+
+
 def _rank(t: int, refs: list[int], distance: Callable[[int, int], float] = time_distance) -> list[int]:
     """Indices into ``refs``, nearest to t first (ties: the earlier frame)."""
     return sorted(range(len(refs)), key=lambda i: (distance(t, refs[i]), refs[i]))
@@ -222,12 +223,8 @@ def _surface_owners(parts: Sequence[ReferenceField], refs: list[int], distance, 
             ids = np.flatnonzero(a)
             p = parts[i].field.positions[t, ids]
             z = p[:, 2]
-            ok = z > 1e-6
-            zs = np.where(ok, z, 1.0)
-            u = K[0, 0] * p[:, 0] / zs + K[0, 2]
-            v = K[1, 1] * p[:, 1] / zs + K[1, 2]
-            ok &= (u >= 0) & (u < W) & (v >= 0) & (v < H)
-            pix = np.where(ok, v.astype(np.int64) * W + u.astype(np.int64), 0)
+            ok, row, col = _landing(p, K, (H, W))
+            pix = row * W + col
             zf = front[pix]
             dup = ok & np.isfinite(zf) & (np.abs(z - zf) <= DEPTH_AGREEMENT * zf)
             a[ids[dup]] = False
@@ -305,12 +302,9 @@ def landing_coverage(field: PseudoGaussianField) -> np.ndarray:  # [T]
     cov = np.zeros(T)
     for k in range(T):
         p = field.positions[k] if field.alive is None else field.positions[k][field.alive[k]]
-        p = p[p[:, 2] > 1e-6]
-        u = K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2]
-        v = K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]
-        ok = (u >= 0) & (u < W) & (v >= 0) & (v < H)
+        ok, row, col = _landing(p, K, (H, W))
         hit = np.zeros((H + 2, W + 2), bool)
-        i, j = v[ok].astype(np.int64) + 1, u[ok].astype(np.int64) + 1
+        i, j = row[ok] + 1, col[ok] + 1
         for di, dj in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)):
             hit[i + di, j + dj] = True
         cov[k] = hit[1:-1, 1:-1].mean()

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gsdit.camera.intrinsics import project
 from gsdit.render.constants import NEAR_PLANE
 
 __all__ = [
@@ -90,12 +91,9 @@ def grid_stretch(
         return None
     R = num_gaussians // (H * W)
     idx = np.arange(len(means)) if index is None else index
-    z = means[:, 2]
-    ok = z > NEAR_PLANE
-    zs = np.where(ok, z, 1.0)
+    xy, ok = project(means, K, NEAR_PLANE)
     uv = np.full((num_gaussians, 2), np.nan, np.float32)
-    uv[idx, 0] = np.where(ok, K[0, 0] * means[:, 0] / zs + K[0, 2], np.nan)
-    uv[idx, 1] = np.where(ok, K[1, 1] * means[:, 1] / zs + K[1, 2], np.nan)
+    uv[idx] = np.where(ok[:, None], xy, np.nan)
     fp = np.full(num_gaussians, np.nan, np.float32)
     fp[idx] = footprint
     uv, fp = uv.reshape(R, H, W, 2), fp.reshape(R, H, W)
