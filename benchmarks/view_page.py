@@ -13,6 +13,11 @@ the round trip page -> server -> gsdit's rasterizer -> image coding -> page. The
 "Render path" is clicked, and while the Status says "rendering" the same time changes are repeated: the
 page is responsive when they still update the image (count and median latency during the job).
 
+The idle series runs twice in one run: with the viewer's default idle pre-rendering of the selected
+camera's frames (``idle``: after the first second most changes are served from the frame cache) and with
+``gsdit view --no-prefetch`` (``idle_no_prefetch``: every change waits for the rasterizer), so the cache's
+share of the latency is visible.
+
 Writes ``benchmarks/results/view_page.json`` (with the command). Wall-clock, noisy where other work shares
 the cores.
 """
@@ -113,6 +118,23 @@ def _summary(ms):
     }
 
 
+def _idle_only(out, n, times, *extra):
+    server = Server(out, free_port(), *extra)
+    browser = start_browser(*WINDOW)
+    try:
+        browser.get(server.url)
+        P.wait_for(browser, "the GUI", lambda b: P.scene_ready(b, ["Time", "Camera", "Look through"]))
+        P.wait_for(browser, "a look-through image", lambda b: P.image_src(b))
+        browser.execute_script(_INSTRUMENT)
+        P.choose(browser, "Camera", CAMERA)
+        time.sleep(1.0)
+        _series(browser, 3, times)  # warm-up
+        return _summary(_series(browser, n, times))
+    finally:
+        browser.quit()
+        server.stop()
+
+
 def run(n):
     found, reason = find_browser()
     if found is None:
@@ -122,6 +144,7 @@ def run(n):
         t0 = time.perf_counter()
         out = render_clip(d, num_frames=T, height=H, width=W)
         res["render_s"] = time.perf_counter() - t0
+        res["idle_no_prefetch"] = _idle_only(out, n, [1, 7, 3, 9, 5, 0, 8, 2, 6, 4], "--no-prefetch")
         server = Server(out, free_port())
         browser = start_browser(*WINDOW)
         try:
@@ -202,9 +225,10 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     with atomic_path(args.out / "view_page.json") as tmp:
         tmp.write_text(json.dumps(res, indent=2) + "\n")
-    print(json.dumps({k: v for k, v in res.items() if k not in ("idle", "job")}, indent=1))
+    series = ("idle", "idle_no_prefetch", "job")
+    print(json.dumps({k: v for k, v in res.items() if k not in series}, indent=1))
     print("meets_target", res["meets_target"], "responsive_during_job", res["responsive_during_job"])
-    for k in ("idle", "job"):
+    for k in series:
         print(k, {a: b for a, b in res[k].items() if a != "times_ms"})
     print(f"wrote {args.out / 'view_page.json'}")
 

@@ -32,6 +32,9 @@ def view_cmd(
     ),
     port: int = typer.Option(8080, help="Port (taken: the next free one)."),
     host: str = typer.Option("127.0.0.1", help="Address to listen on; another than 127.0.0.1 exposes it."),
+    prefetch: bool = typer.Option(
+        True, "--prefetch/--no-prefetch", help="Pre-render the selected camera's frames while idle."
+    ),
 ) -> None:
     """Show SOURCE's field and cameras in a browser; design a camera path, look through it, save, render."""
     chosen = free_port(host, port)  # before any work: a bad host or port fails at once
@@ -45,7 +48,7 @@ def view_cmd(
     source = load_view_source(clip, depth, field, out)
     from gsdit.view.app import ViewerApp  # viser: only for this command
 
-    app = ViewerApp(source, host=host, port=chosen)
+    app = ViewerApp(source, host=host, port=chosen, prefetch=prefetch)
     if app.port != port and port != 0:
         console.print(f"port {port} is in use: serving on {app.port}", highlight=False)
     console.print(

@@ -7,7 +7,8 @@ GUI contract (labels the page shows; the browser test finds them by these):
   path" once the design has two keyframes;
 - image "Look through": the selected camera at time t rendered by gsdit's rasterizer at the source
   resolution, sent as PNG (lossless: what ``gsdit render`` writes for that camera and frame before video
-  coding);
+  coding); idle time pre-renders the selected camera's other frames into a bounded cache
+  (:mod:`gsdit.view.frames`), so scrubbing and playing show them without waiting for the rasterizer;
 - buttons "Add keyframe" (the clicking browser's camera and focal length, at the current frame; a frame
   holds one keyframe, so adding at a keyed frame moves that key), "Delete keyframe", dropdown
   "Interpolation" (linear, spline, slerp), number "Keyframe time" (source time of the selected keyframe:
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -36,12 +38,12 @@ from gsdit.camera import Trajectory
 from gsdit.errors import InputError
 from gsdit.field import render_field
 from gsdit.view.design import INTERPOLATIONS, PathDesign
+from gsdit.view.draw import SceneDrawer
+from gsdit.view.frames import CACHE_MB, FrameCache, frame_key, prefetch_order
 from gsdit.view.ports import free_port
 from gsdit.view.scene import (
     MAX_POINTS,
     camera_color,
-    path_indices,
-    point_cloud,
     point_subset,
     to_source,
     world_poses,
@@ -60,8 +62,19 @@ DESIGNED = "designed path"
 class ViewerApp:
     """The page for one :class:`~gsdit.view.sources.ViewSource` (module docstring), and its Python API."""
 
-    def __init__(self, source: ViewSource, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(
+        self,
+        source: ViewSource,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        prefetch: bool = True,
+        cache_mb: int = CACHE_MB,
+    ) -> None:
+        """``prefetch``: render the selected camera's other frames while idle; ``cache_mb``: the bound of
+        the rendered-frame cache (0: no cache, every look-through is rendered on request)."""
         self.source = source
+        self.prefetch = bool(prefetch) and cache_mb > 0
+        self.cache = FrameCache(int(cache_mb) << 20)
         self.folder = OutputFolder(source)
         self.design = PathDesign(source.num_frames, source.K, posed=source.src_c2w is not None)
         self.t = 0
@@ -79,6 +92,9 @@ class ViewerApp:
         self._wake = threading.Condition()
         self._pending = False
         self._cloud_pending = False
+        self._last_request = 0.0  # time.monotonic() of the latest look-through request
+        self._queue: tuple[str, list[int]] = (VIEWER, [])  # frames still to pre-render, and their camera
+        self._job: concurrent.futures.Future | None = None
         p0 = source.field.positions[0]
         z = p0[:, 2][np.isfinite(p0[:, 2]) & (p0[:, 2] > 0)]
         self.scene_depth = float(np.median(z)) if z.size else 1.0
@@ -88,6 +104,7 @@ class ViewerApp:
         self.viewer_K = np.asarray(source.K, dtype=np.float64).copy()
         self.server = viser.ViserServer(host=host, port=self.port, label="gsdit view", verbose=False)
         self.port = self.server.get_port()
+        self.drawer = SceneDrawer(self.server, source, self.scene_depth)
         self._build_gui()
         self._draw_static_scene()
         self._draw_time()
@@ -150,10 +167,12 @@ class ViewerApp:
         if self.camera == VIEWER:
             self.request_look()
 
-    def trajectory_of(self, name: str) -> Trajectory:
+    def trajectory_of(self, name: str, t: int | None = None) -> Trajectory:
+        """The camera ``name``; the free viewer camera is a one-frame trajectory at time t (default now)."""
         if name == VIEWER:
-            rel = to_source(self.viewer_c2w, self.t, self.source.src_c2w)
-            return Trajectory(rel[None], self.viewer_K[None], np.array([float(self.t)]), "relative", VIEWER)
+            t = self.t if t is None else int(t)
+            rel = to_source(self.viewer_c2w, t, self.source.src_c2w)
+            return Trajectory(rel[None], self.viewer_K[None], np.array([float(t)]), "relative", VIEWER)
         if name == DESIGNED:
             return self.design.trajectory(self.path_name)
         if name not in self.source.cameras:
@@ -172,13 +191,25 @@ class ViewerApp:
         with self._lock:
             t = self.t if t is None else int(t)
             name = self.camera if camera is None else camera
-            traj = self.trajectory_of(name)
+            key, one = self._one_frame(name, t)
+        return self._look(key, one).copy()
+
+    def _one_frame(self, name: str, t: int) -> tuple[bytes, Trajectory]:
+        """The cache key and the one-frame trajectory of camera ``name`` at source time t (under the lock)."""
+        traj = self.trajectory_of(name, t)
         src = self.source
         j = 0 if name == VIEWER else self.frame_of(traj, t)
         rel = traj.camera_from_source(src.src_c2w)[j]
         K = traj.intrinsics(src.K)[j]
-        one = Trajectory(rel[None], K[None], traj.source_times()[j : j + 1], "relative", traj.name)
-        return render_field(src.field, one).rgb_uint8()[0]
+        time_ = traj.source_times()[j : j + 1]
+        return frame_key(rel, K, time_[0]), Trajectory(rel[None], K[None], time_, "relative", traj.name)
+
+    def _look(self, key: bytes, one: Trajectory) -> np.ndarray:  # [H, W, 3] read-only when cached
+        img = self.cache.get(key)
+        if img is None:
+            img = render_field(self.source.field, one).rgb_uint8()[0]
+            self.cache.put(key, img)
+        return img
 
     def add_keyframe(self, c2w: np.ndarray | None = None, K: np.ndarray | None = None) -> int:
         """Add the camera ``c2w`` (default: the viewer camera) with ``K`` (default: the viewer's) as the
@@ -230,7 +261,8 @@ class ViewerApp:
         with self._lock:
             traj = self.design.trajectory(name)
             self.folder.target(name)  # a bad name fails now, in the caller's thread
-        return self._jobs.submit(self._render_job, traj, name)
+        self._job = self._jobs.submit(self._render_job, traj, name)
+        return self._job
 
     # ----- the page -----
 
@@ -345,93 +377,84 @@ class ViewerApp:
     def request_look(self) -> None:
         with self._wake:
             self._pending = True
+            self._last_request = time.monotonic()
             self._wake.notify()
 
     def _look_worker(self) -> None:
-        """Renders the latest look-through request; the point cloud of a new time is sent once the requests
-        have paused for CLOUD_DELAY_S (while a slider moves, only the image travels to the page)."""
+        """Serves the latest look-through request first; the point cloud of a new time is sent once the
+        requests have paused for CLOUD_DELAY_S (while a slider moves, only the image travels to the page);
+        otherwise idle time pre-renders the selected camera's other frames, one per turn, unless a render
+        job runs (the job gets the cores)."""
         while not self._stopped.is_set():
             with self._wake:
-                while not self._pending and not self._stopped.is_set():
-                    if self._cloud_pending and not self._wake.wait(timeout=CLOUD_DELAY_S):
-                        break  # quiet for a moment: time to send the cloud
-                    if not self._cloud_pending:
-                        self._wake.wait(timeout=1.0)
+                if not self._pending and not self._stopped.is_set():
+                    wait = 1.0
+                    if self._cloud_pending:
+                        wait = max(0.0, self._last_request + CLOUD_DELAY_S - time.monotonic())
+                    if self._queue[1] and self._idle():
+                        wait = 0.0  # pre-render (also while the cloud's pause runs)
+                    if wait > 0.0:
+                        self._wake.wait(timeout=wait)
                 pending, self._pending = self._pending, False
             if self._stopped.is_set():
                 return
             if pending:
                 try:
-                    self.gui_image.image = self.look_through()
+                    with self._lock:
+                        name, t = self.camera, self.t
+                        key, one = self._one_frame(name, t)
+                    self.gui_image.image = self._look(key, one)
                     self.server.flush()  # send now, not at the end of viser's 1/60 s message window
+                    if self.prefetch:
+                        self._queue = (name, prefetch_order(t, self.source.num_frames))
                 except InputError as e:
                     self._status(f"error: {e}")
                 continue
             with self._lock:
-                cloud, self._cloud_pending = self._cloud_pending, False
-            if cloud:
+                due = self._cloud_pending and time.monotonic() >= self._last_request + CLOUD_DELAY_S
+                if due:
+                    self._cloud_pending = False
+            if due:
                 self._draw_time()
+            elif self._queue[1] and self._idle():
+                self._prefetch_one()
+
+    def _idle(self) -> bool:
+        return self._job is None or self._job.done()
+
+    def _prefetch_one(self) -> None:
+        """Render the next uncached frame of the queue (cached ones are skipped at no cost)."""
+        name, frames = self._queue
+        while frames:
+            t = frames.pop(0)
+            try:
+                with self._lock:
+                    if name != self.camera:  # the camera changed: its request refills the queue
+                        frames.clear()
+                        return
+                    key, one = self._one_frame(name, t)
+            except InputError:
+                frames.clear()
+                return
+            if key not in self.cache:
+                self._look(key, one)
+                return
 
     def _play_loop(self) -> None:
         while not self._stopped.wait(1.0 / max(self.source.fps, 1.0)):
             if self.gui_play.value and self.source.num_frames > 1:
                 self.set_time((self.t + 1) % self.source.num_frames)
 
-    # ----- the scene -----
+    # ----- the scene (drawn by gsdit.view.draw) -----
 
-    def _frustum(self, name: str, c2w: np.ndarray, K: np.ndarray, color, scale: float, **kw):
-        H, W = self.source.height, self.source.width
-        fov = 2.0 * np.arctan(0.5 * H / K[1, 1])
-        return self.server.scene.add_camera_frustum(
-            name,
-            fov=float(fov),
-            aspect=W / H,
-            scale=scale,
-            color=color,
-            wxyz=vtf.SO3.from_matrix(c2w[:3, :3]).wxyz,
-            position=c2w[:3, 3],
-            thickness=2.0,
-            thickness_units="screen",
-            **kw,
-        )
-
-    def _draw_path(self, root: str, traj: Trajectory, color, keys: list[int] | None = None) -> None:
-        poses = world_poses(traj, self.source.src_c2w)
-        Ks = traj.intrinsics(self.source.K)
-        for j in path_indices(len(traj)) if keys is None else keys:
-            self._frustum(f"{root}/f{j}", poses[j], Ks[j], color, 0.06 * self.scene_depth)
-        if len(poses) > 1:
-            seg = np.stack([poses[:-1, :3, 3], poses[1:, :3, 3]], axis=1).astype(np.float32)
-            self.server.scene.add_line_segments(
-                f"{root}/path", seg, color, thickness=2.0, thickness_units="screen"
-            )
+    def _draw_path(self, root: str, traj: Trajectory, color) -> None:
+        self.drawer.path(root, traj, color)
 
     def _draw_static_scene(self) -> None:
-        src, scene = self.source, self.server.scene
-        up = -(np.eye(4) if src.src_c2w is None else src.src_c2w[0])[:3, 1]
-        scene.set_up_direction(tuple(float(v) for v in up))
-        source_path = Trajectory(np.eye(4)[None].repeat(src.num_frames, 0), name="source")
-        if src.src_c2w is not None:
-            source_path = Trajectory(src.src_c2w, mode="global", name="source")
-        self._draw_path("/source", source_path, (90, 90, 90))
-        for i, (name, traj) in enumerate(src.cameras.items()):
-            self._draw_path(f"/cameras/{name}", traj, camera_color(i))
+        self.drawer.static_scene(self.source.cameras)
 
     def _draw_time(self) -> None:
-        src = self.source
-        cloud = point_cloud(src.field, self.t, src.src_c2w, self._subset)
-        size = self.scene_depth / float(src.K[0, 0])  # about a source pixel
-        self.server.scene.add_point_cloud("/field", cloud.points, cloud.colors, point_size=size)
+        self.drawer.field_at(self.t, self._subset)
 
     def _draw_design(self) -> None:
-        scene = self.server.scene
-        scene.remove_by_name("/designed")
-        if not len(self.design):
-            return
-        traj = self.design.trajectory(self.path_name)
-        self._draw_path("/designed", traj, (255, 200, 0), keys=[])
-        poses, Ks = world_poses(traj, self.source.src_c2w), traj.intrinsics(self.source.K)
-        for i, k in enumerate(self.design.keyframes):
-            j = k.frame
-            h = self._frustum(f"/designed/key{i}", poses[j], Ks[j], (255, 160, 0), 0.1 * self.scene_depth)
-            h.on_click(lambda e, f=k.frame: self.set_time(f))
+        self.drawer.design(self.design, self.path_name, self.set_time)
