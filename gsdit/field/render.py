@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from gsdit.errors import InputError
@@ -12,7 +13,7 @@ from gsdit.field.field import PseudoGaussianField
 from gsdit.field.sizing import NORMALISE_FROM, RENDER_EPS2D, SIZINGS, adaptive_scales, grid_stretch
 from gsdit.render import MAX_PIXELS, rasterize
 
-__all__ = ["RenderedVideo", "render_field", "source_times"]
+__all__ = ["RenderedVideo", "render_field", "source_times", "rigid_transform"]
 
 
 @dataclass
@@ -37,6 +38,24 @@ def source_times(trajectory, num_source_frames: int) -> np.ndarray:  # [T_out] f
             f"trajectory '{trajectory.name}' asks for source times outside 0..{num_source_frames - 1}"
         )
     return times
+
+
+def rigid_transform(points: np.ndarray, T: np.ndarray) -> np.ndarray:  # noqa: N803
+    """``R · p + t`` for points [N, 3] float32 and a 4×4 transform, accumulated in float64 and returned as
+    float32 (a compiled loop: BLAS's float32 matrix product on an [N, 3] array is slower and its threads
+    compete with the rasterizer's)."""
+    T = np.asarray(T, np.float64)
+    return _rigid(np.ascontiguousarray(points, np.float32), T[:3, :3].copy(), T[:3, 3].copy())
+
+
+@numba.njit(cache=True)
+def _rigid(p, R, t):  # noqa: N803
+    out = np.empty_like(p)
+    for i in range(p.shape[0]):
+        x, y, z = np.float64(p[i, 0]), np.float64(p[i, 1]), np.float64(p[i, 2])
+        for k in range(3):
+            out[i, k] = R[k, 0] * x + R[k, 1] * y + R[k, 2] * z + t[k]
+    return out
 
 
 def normalise_coverage(rgb: np.ndarray, alpha: np.ndarray, background: np.ndarray) -> np.ndarray:
@@ -101,7 +120,7 @@ def render_field(
         if source_view:  # the source camera (the viewer's look-through, checks)
             means = g.means
         else:
-            means = g.means @ w2c[:3, :3].T.astype(np.float32) + w2c[:3, 3].astype(np.float32)
+            means = rigid_transform(g.means, w2c)
         kw = {}
         if sizing == "adaptive":
             f_out = 0.5 * (Ks[i][0, 0] + Ks[i][1, 1])

@@ -46,6 +46,7 @@ magnified surface do not darken it into a lattice.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from gsdit.camera.intrinsics import project
@@ -89,26 +90,52 @@ def grid_stretch(
     H, W = image_size
     if num_gaussians % (H * W) or H < 2 or W < 2:
         return None
-    R = num_gaussians // (H * W)
-    idx = np.arange(len(means)) if index is None else index
+    idx = np.arange(len(means)) if index is None else np.asarray(index)
     xy, ok = project(means, K, NEAR_PLANE)
-    uv = np.full((num_gaussians, 2), np.nan, np.float32)
-    uv[idx] = np.where(ok[:, None], xy, np.nan)
-    fp = np.full(num_gaussians, np.nan, np.float32)
-    fp[idx] = footprint
-    uv, fp = uv.reshape(R, H, W, 2), fp.reshape(R, H, W)
-    stretch = np.zeros((R, H, W), np.float32)
-    for axis in (1, 2):
-        a = [slice(None)] * 3
-        b = [slice(None)] * 3
-        a[axis], b[axis] = slice(None, -1), slice(1, None)
-        a, b = tuple(a), tuple(b)
-        d = np.sqrt(((uv[b] - uv[a]) ** 2).sum(-1))
-        same = np.abs(fp[b] - fp[a]) <= SAME_SURFACE * np.minimum(fp[a], fp[b])
-        d = np.where(same & np.isfinite(d), d, 0.0)
-        np.maximum(stretch[a], d, out=stretch[a])
-        np.maximum(stretch[b], d, out=stretch[b])
-    return stretch.reshape(-1)[idx]
+    fp = np.asarray(footprint, np.float32)
+    return _stretch(xy.astype(np.float32), ok, fp, idx.astype(np.int64), num_gaussians // (H * W), H, W)
+
+
+@numba.njit(cache=True)
+def _stretch(xy, ok, footprint, idx, R, H, W):  # noqa: N803
+    """grid_stretch's grid pass: scatter the drawn Gaussians into their reference grids, then for every
+    pair of horizontal and vertical grid neighbours on the same surface raise both ends' stretch to their
+    distance (float32 throughout, as the formula in :func:`grid_stretch`)."""
+    nan = np.float32(np.nan)
+    u = np.full((R, H, W), nan, np.float32)
+    v = np.full((R, H, W), nan, np.float32)
+    fp = np.full((R, H, W), nan, np.float32)
+    for i in range(idx.shape[0]):
+        g = idx[i]
+        r, rest = g // (H * W), g % (H * W)
+        y, x = rest // W, rest % W
+        if ok[i]:
+            u[r, y, x], v[r, y, x] = xy[i, 0], xy[i, 1]
+        fp[r, y, x] = footprint[i]
+    out = np.zeros((R, H, W), np.float32)
+    same = np.float32(SAME_SURFACE)
+    for r in range(R):
+        for y in range(H):
+            for x in range(W):
+                for dy, dx in ((0, 1), (1, 0)):
+                    y2, x2 = y + dy, x + dx
+                    if y2 >= H or x2 >= W:
+                        continue
+                    fa, fb = fp[r, y, x], fp[r, y2, x2]
+                    if not abs(fb - fa) <= same * min(fa, fb):
+                        continue  # an edge, or a neighbour that is not drawn (NaN)
+                    du, dv = u[r, y2, x2] - u[r, y, x], v[r, y2, x2] - v[r, y, x]
+                    d = np.sqrt(du * du + dv * dv)
+                    if not np.isfinite(d):
+                        continue
+                    out[r, y, x] = max(out[r, y, x], d)
+                    out[r, y2, x2] = max(out[r, y2, x2], d)
+    res = np.empty(idx.shape[0], np.float32)
+    for i in range(idx.shape[0]):
+        g = idx[i]
+        r, rest = g // (H * W), g % (H * W)
+        res[i] = out[r, rest // W, rest % W]
+    return res
 
 
 def adaptive_scales(
