@@ -3,6 +3,13 @@
 A diffusers ``DiffusionPipeline`` over CogVideoX's components with the widened transformer. One call runs
 ``check_inputs → encode prompt → encode guidance → prepare latents → denoise → decode``.
 
+Known prefix (long videos, :mod:`gsdit.dit.long`). ``prefix_latents`` [B, P, C, h, w] are clean latents of
+the first P latent frames (frames 0 … 4(P−1) of the window). Before every denoiser call at timestep t the
+first P latent frames are set to √ᾱ_t · prefix + √(1−ᾱ_t) · ε, with ε the initial noise z_T of those frames
+(one noise per frame for the whole run, so the known frames follow a consistent forward trajectory; at
+t = T with zero-terminal SNR that is z_T itself), and after the last step to the prefix itself — latent
+inpainting (RePaint / SDEdit style) of a known start. Without a prefix the call is unchanged.
+
 Classifier-free guidance. The guidance latents are a structural condition, not something to extrapolate
 away from, so both branches of CFG receive them: the unconditional branch is D([z_t, g], c_∅, t) and the
 conditional one D([z_t, g], c_text, t); ε̂ = ε̂_∅ + w·(ε̂_text − ε̂_∅) therefore only amplifies the text
@@ -55,7 +62,7 @@ from diffusers.video_processor import VideoProcessor
 
 from gsdit.dit.checkpoint import GSDiTMeta, load_gsdit_transformer, read_meta, write_meta
 from gsdit.dit.guidance import GUIDANCE_ENCODINGS, encode_guidance, frames_to_tensor, guidance_frame_indices
-from gsdit.dit.model import gsdit_forward, pad_front, rotary_embeddings, temporal_padding
+from gsdit.dit.model import add_noise, gsdit_forward, pad_front, rotary_embeddings, temporal_padding
 from gsdit.dit.widen import guidance_channels, install_guidance_projection
 
 __all__ = ["GSDiTPipeline", "GSDiTPipelineOutput"]
@@ -311,6 +318,31 @@ class GSDiTPipeline(DiffusionPipeline):
         z = latents.movedim(1, 2) / self.vae.config.scaling_factor
         return self.vae.decode(z.to(self.vae.dtype)).sample
 
+    @torch.no_grad()
+    def encode_video(self, video: torch.Tensor) -> torch.Tensor:  # [B, F, 3, H, W] -> [B, T, C, h, w]
+        """Scaled posterior-mode latents of whole clips in [−1, 1] (F = 4k+1 frames → k+1 latent frames):
+        what the causal VAE gives the first k+1 latent frames of any clip that starts with these frames."""
+        x = video.movedim(1, 2).to(device=self._execution_device, dtype=self.vae.dtype)
+        z = self.vae.encode(x).latent_dist.mode()
+        return (z * self.vae.config.scaling_factor).movedim(2, 1).float()
+
+    def _check_prefix(self, prefix: torch.Tensor, latent_shape: tuple[int, ...]) -> torch.Tensor:
+        """The known prefix [B, P, C, h, w], 1 <= P < T, on the latents' grid (ValueError otherwise)."""
+        b, t, *rest = latent_shape
+        if prefix.ndim != 5 or prefix.shape[0] != b or list(prefix.shape[2:]) != rest:
+            raise ValueError(
+                f"prefix_latents must be [{b}, P, {', '.join(map(str, rest))}], got {tuple(prefix.shape)}"
+            )
+        if not 1 <= prefix.shape[1] < t:
+            raise ValueError(
+                f"prefix_latents: {prefix.shape[1]} latent frames for a window of {t}; need 1..{t - 1}"
+            )
+        if getattr(self.scheduler, "alphas_cumprod", None) is None:
+            raise ValueError(
+                f"prefix_latents need a scheduler with alphas_cumprod, got {type(self.scheduler).__name__}"
+            )
+        return prefix
+
     # ------------------------------------------------------------------ call
     @torch.no_grad()
     def __call__(
@@ -329,6 +361,7 @@ class GSDiTPipeline(DiffusionPipeline):
         eta: float = 0.0,
         max_sequence_length: int | None = None,
         return_dict: bool = True,
+        prefix_latents: torch.Tensor | None = None,
     ) -> GSDiTPipelineOutput | tuple:
         """Generate the clean video for a rendered guidance video.
 
@@ -338,6 +371,10 @@ class GSDiTPipeline(DiffusionPipeline):
         prompt / prompt_embeds: text condition (default: the empty prompt); negative_prompt likewise for CFG.
         guidance_scale: CFG weight w on the text (> 1 enables CFG; the render conditions both branches).
         use_dynamic_cfg: CogVideoX's cosine schedule of w over the steps.
+        latents: the initial noise z_T [B, T (+ CogVideoX 1.5 padding), C, h, w] (default: drawn from
+            ``generator``).
+        prefix_latents: clean latents [B, P, C, h, w] of the window's first P < T latent frames, inpainted
+            at every step (module docstring); the output's first P latent frames equal them exactly.
         """
         # 1. Check inputs
         video = self.check_inputs(
@@ -383,6 +420,10 @@ class GSDiTPipeline(DiffusionPipeline):
         g_in = pad_front(g_in, n_pad)
         shape = (batch_size, n_pad + g.shape[1], *g.shape[2:])
         latents = self.prepare_latents(shape, torch.float32, device, generator, latents)
+        known = slice(n_pad, n_pad + (0 if prefix_latents is None else prefix_latents.shape[1]))
+        if prefix_latents is not None:
+            prefix = self._check_prefix(prefix_latents, (batch_size, *g.shape[1:])).to(device, torch.float32)
+            prefix_noise = latents[:, known] / self.scheduler.init_noise_sigma  # z_T of the known frames
         rotary = rotary_embeddings(self.transformer.config, shape[1], g.shape[3], g.shape[4], device=device)
         extra_step = {}
         step_params = set(inspect.signature(self.scheduler.step).parameters)
@@ -395,6 +436,9 @@ class GSDiTPipeline(DiffusionPipeline):
         old_x0 = None  # CogVideoXDPMScheduler's previous x0 estimate
         w = guidance_scale
         for i, t in enumerate(self.progress_bar(timesteps)):
+            if prefix_latents is not None:  # the known frames, noised to t
+                a_t = self.scheduler.alphas_cumprod[int(t)].expand(batch_size)
+                latents[:, known] = add_noise(prefix, prefix_noise, a_t)
             z_in = torch.cat([latents, latents]) if do_cfg else latents
             z_in = self.scheduler.scale_model_input(z_in, t).to(dtype)
             pred = gsdit_forward(self.transformer, z_in, g_in, text, t.expand(z_in.shape[0]), rotary).float()
@@ -411,8 +455,12 @@ class GSDiTPipeline(DiffusionPipeline):
                 latents, old_x0 = self.scheduler.step(
                     pred, old_x0, t, prev_t, latents, **extra_step, return_dict=False
                 )
+                if prefix_latents is not None:  # the multistep x0 estimate knows the prefix too
+                    old_x0[:, known] = prefix
             else:
                 latents = self.scheduler.step(pred, t, latents, **extra_step, return_dict=False)[0]
+        if prefix_latents is not None:
+            latents[:, known] = prefix
 
         # 7. Decode
         latents = latents[:, n_pad:]
