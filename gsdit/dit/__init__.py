@@ -5,8 +5,9 @@ frames → latents), :mod:`~gsdit.dit.model` (denoiser call, objective), :mod:`~
 (``GSDiTPipeline``), :mod:`~gsdit.dit.checkpoint` (the checkpoint format), :mod:`~gsdit.dit.data` (dataset and
 cache), :mod:`~gsdit.dit.pairs` (training pairs), :mod:`~gsdit.dit.config`, :mod:`~gsdit.dit.train`,
 :mod:`~gsdit.dit.train_state`, :mod:`~gsdit.dit.train_data` and :mod:`~gsdit.dit.train_export` (training),
-:mod:`~gsdit.dit.generate` (inference entry point), :mod:`~gsdit.dit.checks` (up-front input checks),
-:mod:`~gsdit.dit.tiny` (tiny random components). See README.md beside this file.
+:mod:`~gsdit.dit.generate` (inference entry point), :mod:`~gsdit.dit.long` (clips longer than one window),
+:mod:`~gsdit.dit.checks` (up-front input checks), :mod:`~gsdit.dit.tiny` (tiny random components). See
+README.md beside this file.
 
 The names below are imported lazily, so ``import gsdit.dit`` does not import diffusers.
 """
@@ -27,6 +28,9 @@ __all__ = [
     "train_dit",
     "prepare_dataset",
     "generate_from_guidance",
+    "generate_videos",
+    "generate_video",
+    "plan_windows",
     "load_pipeline",
 ]
 
@@ -42,6 +46,9 @@ _WHERE = {
     "train_dit": "train",
     "prepare_dataset": "data",
     "generate_from_guidance": "generate",
+    "generate_videos": "generate",
+    "generate_video": "long",
+    "plan_windows": "long",
     "load_pipeline": "generate",
 }
 
