@@ -1,10 +1,12 @@
 """Inference entry point: rendered guidance videos in, GS-DiT videos out (for the ``gsdit generate`` CLI).
 
 ``load_pipeline`` picks device, dtype and memory options; ``generate_from_guidance`` runs the pipeline on
-each guidance video in turn and returns uint8 frames. Both check their options first
-(:mod:`gsdit.dit.checks`): a CUDA device that is not there, a checkpoint path that does not exist or a hub
-id while offline fail in one line before anything is loaded; ``check_generate_options`` does all of it for
-a caller that has work to do before loading (``gsdit generate`` renders first).
+each guidance video in turn and returns uint8 frames (``generate_videos`` also returns each video's window
+plan): a video of any length, in overlapping windows when it is longer than one (:mod:`gsdit.dit.long`).
+Both check their options first (:mod:`gsdit.dit.checks`): a CUDA device that is not there, a checkpoint
+path that does not exist or a hub id while offline fail in one line before anything is loaded;
+``check_generate_options`` does all of it for a caller that has work to do before loading (``gsdit
+generate`` renders first).
 """
 
 from __future__ import annotations
@@ -19,7 +21,13 @@ from gsdit.dit.checkpoint import dtype_kwargs
 from gsdit.dit.checks import check_device, check_generate_options, check_sampling, resolve_dit_source
 from gsdit.errors import InputError
 
-__all__ = ["OFFLOAD_MODES", "load_pipeline", "generate_from_guidance", "check_generate_options"]
+__all__ = [
+    "OFFLOAD_MODES",
+    "load_pipeline",
+    "generate_from_guidance",
+    "generate_videos",
+    "check_generate_options",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -73,7 +81,17 @@ def load_pipeline(
 
 
 def generate_from_guidance(
-    guidance_videos: list[np.ndarray],  # each [F, H, W, 3] uint8, F = 4k+1 (49), H, W multiples of 16
+    guidance_videos: list[np.ndarray],  # each [F, H, W, 3] uint8, any F >= 1, H, W multiples of 16
+    dit_path: str | Path,
+    *args,
+    **kwargs,
+) -> list[np.ndarray]:  # each [F, H, W, 3] uint8
+    """Generate one video per guidance video: the frames of :func:`generate_videos` (same arguments)."""
+    return [v.frames for v in generate_videos(guidance_videos, dit_path, *args, **kwargs)]
+
+
+def generate_videos(
+    guidance_videos: list[np.ndarray],  # each [F, H, W, 3] uint8, any F >= 1, H, W multiples of 16
     dit_path: str | Path,
     prompt: str | list[str] | None = None,
     num_inference_steps: int = 50,
@@ -87,14 +105,22 @@ def generate_from_guidance(
     negative_prompt: str | None = None,
     progress: bool = False,
     pipe=None,
-) -> list[np.ndarray]:  # each [F, H, W, 3] uint8
+    window: int | None = None,
+    overlap: int | None = None,
+    long_mode: str = "condition",
+):  # list[gsdit.dit.long.LongVideo]
     """Generate one video per guidance video (render of the pseudo 4D Gaussian field at every frame).
 
     ``prompt`` is one prompt for all videos or one per video (None: empty prompt). Video i uses the
     generator seeded ``seed + i``. ``pipe``: an already loaded pipeline (then ``dit_path`` and the loading
-    options are ignored).
+    options are ignored). ``window`` (8k+1 frames, default the model's native count), ``overlap`` (4m+1)
+    and ``long_mode`` (``condition`` / ``blend``) say how a video longer than one window is generated
+    (:func:`gsdit.dit.long.generate_video`); one that fits a window is generated as one window.
     """
+    from gsdit.dit.long import check_long_options, generate_video
+
     check_sampling(num_inference_steps, guidance_scale, ("num_inference_steps", "guidance_scale"))
+    check_long_options(window, overlap, long_mode)
     if not isinstance(guidance_videos, list | tuple) or not guidance_videos:
         raise InputError("guidance_videos must be a non-empty list of [F, H, W, 3] uint8 arrays")
     for i, v in enumerate(guidance_videos):
@@ -111,19 +137,27 @@ def generate_from_guidance(
     pipe.set_progress_bar_config(disable=not progress)
     outs = []
     for i, (video, text) in enumerate(zip(guidance_videos, prompts, strict=True)):
-        gen = torch.Generator().manual_seed(seed + i)
         try:
-            frames = pipe(
+            out = generate_video(
+                pipe,
                 video,
+                seed=seed + i,
+                window=window,
+                overlap=overlap,
+                mode=long_mode,
                 prompt=text,
                 negative_prompt=negative_prompt,
                 num_inference_steps=num_inference_steps,
                 guidance_scale=guidance_scale,
-                generator=gen,
-                output_type="np",
-            ).frames[0]
+            )
         except ValueError as e:
             raise InputError(f"guidance video {i}: {e}") from None
-        outs.append((np.clip(frames, 0.0, 1.0) * 255.0).round().astype(np.uint8))
-        logger.info("generated video %d/%d (%d frames)", i + 1, len(guidance_videos), frames.shape[0])
+        outs.append(out)
+        logger.info(
+            "generated video %d/%d (%d frames, %d windows)",
+            i + 1,
+            len(guidance_videos),
+            len(out.frames),
+            len(out.plan.starts),
+        )
     return outs

@@ -2,14 +2,19 @@
 GS-DiT into ``<camera>/generated.mp4``.
 
 The weights are loaded first and the GS-DiT options and clip rules checked before rendering, so a bad
-checkpoint, device or step count fails before minutes of work.
+checkpoint, device, step count or window / overlap fails before minutes of work. A clip of any length is
+generated: one longer than the model's window runs in overlapping windows over the one guidance video
+rendered from the one field (:mod:`gsdit.dit.long`), and ``summary.json`` gets a ``generate`` entry with
+each camera's windows and seam ratios (:func:`gsdit.eval.seams.seam_report`).
 """
 
 from __future__ import annotations
 
 from gsdit.dit import checks as dit_checks
-from gsdit.dit.generate import OFFLOAD_MODES, generate_from_guidance, load_pipeline
+from gsdit.dit.generate import OFFLOAD_MODES, generate_videos, load_pipeline
+from gsdit.dit.long import check_long_options, native_window, resolve_long_options
 from gsdit.errors import InputError
+from gsdit.eval.seams import seam_report
 from gsdit.io.atomic import atomic_path
 from gsdit.io.clip import Clip
 from gsdit.io.contact_sheet import save_contact_sheet
@@ -37,17 +42,14 @@ def check_generate_options(opts: GenerateOptions) -> str:
     id fails fast or uses the local cache)."""
     if opts.offload not in OFFLOAD_MODES:
         raise InputError(f"--offload must be one of {', '.join(OFFLOAD_MODES)}, got {opts.offload!r}")
+    check_long_options(opts.window, opts.overlap, opts.long_mode)
     return dit_checks.check_generate_options(opts.steps, opts.guidance_scale, opts.device, opts.dit)
 
 
 def check_generate_clip(clip: Clip) -> None:
-    """GS-DiT's VAE needs 8k+1 frames (4 frames a latent, an even latent count), sizes divisible by 16."""
-    T, H, W = clip.num_frames, clip.height, clip.width
-    if (T - 1) % 8 != 0:
-        raise InputError(
-            f"GS-DiT needs 8k+1 frames (9, 17, ..., 49); the clip has {T}: "
-            f"pass --frames {8 * ((T - 1) // 8) + 1}"
-        )
+    """GS-DiT needs sizes divisible by 16 (VAE ×8, patches of 2). Any frame count is fine: the guidance is
+    padded to whole windows and the padding dropped (:func:`gsdit.dit.long.plan_windows`)."""
+    H, W = clip.height, clip.width
     if H % 16 or W % 16:
         raise InputError(
             f"GS-DiT needs a height and width divisible by 16; the clip is {H}x{W}: pass --size 320x512"
@@ -77,6 +79,9 @@ def generate(
         vae_tiling=gen.vae_tiling,
         vae_slicing=gen.vae_slicing,
     )
+    window, overlap = resolve_long_options(
+        gen.window, gen.overlap, gen.long_mode, native_window(pipe.transformer.config)
+    )
     # 2. The guidance videos (the output folder of `gsdit render`).
     job = render(
         clip_opts,
@@ -93,10 +98,10 @@ def generate(
     # 3. GS-DiT on every camera, written next to its guidance video.
     rows = [("input", clip.frames)]
     task = progress.add_task("GS-DiT", total=len(result.cameras)) if progress is not None else None
-    written = []
+    written, cams = [], []
     for i, cam in enumerate(result.cameras):
         guidance, _ = read_video(cam.folder / "guidance.mp4")
-        (video,) = generate_from_guidance(
+        (long,) = generate_videos(
             [guidance[:, : clip.height, : clip.width]],
             source,
             prompt=gen.prompt,
@@ -105,13 +110,37 @@ def generate(
             seed=gen.seed + i,
             negative_prompt=gen.negative_prompt,
             pipe=pipe,
+            window=window,
+            overlap=overlap,
+            long_mode=gen.long_mode,
         )
+        video = long.frames
         write_video(cam.folder / "generated.mp4", video, clip.fps)
         written.append(f"{cam.folder.name}/generated.mp4")
+        cams.append(
+            {
+                "name": cam.name,
+                "folder": cam.folder.name,
+                "frames": len(video),
+                "padded_frames": long.plan.padded_frames,
+                "windows": [list(w) for w in long.plan.windows],
+                "seams": seam_report(video, long.plan.windows),
+            }
+        )
         rows += [(f"{cam.name} (render)", guidance), (f"{cam.name} (GS-DiT)", video)]
         if task is not None:
             progress.advance(task)
     with atomic_path(result.out_dir / "generated_contact_sheet.png") as tmp:
         save_contact_sheet(tmp, rows)
-    record_outputs(result.out_dir, [*written, "generated_contact_sheet.png"])
+    summary = {
+        "dit": str(gen.dit),
+        "steps": gen.steps,
+        "guidance_scale": gen.guidance_scale,
+        "seed": gen.seed,
+        "window": window,
+        "overlap": overlap,
+        "long_mode": gen.long_mode,
+        "cameras": cams,
+    }
+    record_outputs(result.out_dir, [*written, "generated_contact_sheet.png"], extra={"generate": summary})
     return job

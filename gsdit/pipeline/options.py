@@ -189,3 +189,18 @@ class GenerateOptions:
     vae_slicing: bool = opt(False, "Decode the VAE one video at a time.")
     device: str | None = opt(None, "cpu, cuda, cuda:1 (default: cuda if available).")
     dtype: str | None = opt(None, "float32, bfloat16 (default: bfloat16 on CUDA).")
+    window: int | None = opt(
+        None,
+        "Frames per GS-DiT window, 8k+1 (default: the model's native count, e.g. 49); longer clips run in "
+        "overlapping windows over the one rendered guidance video.",
+    )
+    overlap: int | None = opt(
+        None,
+        "Least overlap of consecutive windows in frames, 4m+1 (whole latent frames; default about a quarter "
+        "window: 13 for 49).",
+    )
+    long_mode: str = opt(
+        "condition",
+        "Long clips: condition (each window continues the frames before it: they are inpainted in latent "
+        "space) or blend (independent windows); the overlaps are cross-faded in both.",
+    )

@@ -171,10 +171,12 @@ def _commit(tmp: Path, out_dir: Path, overwrite: bool) -> None:
         (out_dir / rel).unlink(missing_ok=True)
 
 
-def record_outputs(out_dir: Path, files: Iterable[str]) -> None:
-    """Add files written into an existing gsdit output folder after the fact to its manifest."""
+def record_outputs(out_dir: Path, files: Iterable[str], extra: dict | None = None) -> None:
+    """Add files written into an existing gsdit output folder after the fact to its manifest, and the
+    top-level entries of ``extra`` (e.g. ``"generate"``; JSON-serialisable) to the manifest itself."""
     path = Path(out_dir) / MANIFEST
     doc = json.loads(path.read_text())
+    doc.update(extra or {})
     doc["files"] = sorted(set(doc.get("files", [])) | set(files))
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(doc, indent=2))

@@ -213,9 +213,11 @@ def test_generate_end_to_end_with_a_tiny_gsdit(small_clip, tmp_path, capsys):
     assert code == 2 and "nothing" in err and not out2.exists()
     code, _, err = run([*base[:2], "--depth", d / "depth.npy", "-t", "static", "--out", out2], capsys)
     assert code == 2 and "--dit" in err and not out2.exists()
-    # GS-DiT's VAE needs 8k+1 frames.
-    code, _, err = run([*base, "--dit", dit, "--frames", 7, "--out", out2], capsys)
-    assert code == 2 and "--frames 1" in err and not out2.exists()
+    # Any frame count: the guidance is padded to 8k+1 frames for the VAE and the output trimmed to the clip.
+    code, _, err = run([*base, "--dit", dit, "--steps", 1, "--frames", 7, "--out", out2], capsys)
+    assert code == 0, err
+    gen, _ = read_video(out2 / "static" / "generated.mp4")
+    assert gen.shape == (7, 64, 96, 3)
 
 
 def test_train_dit_command_runs_a_tiny_preset(tmp_path, capsys):
