@@ -38,6 +38,7 @@ runs exactly the single-window call (same generator, bit for bit).
 
 from __future__ import annotations
 
+import logging
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -65,6 +66,8 @@ __all__ = [
 ]
 
 LONG_MODES = ("condition", "blend")
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -231,7 +234,10 @@ def generate_video(
     (default: :func:`default_overlap`); mode: ``condition`` or ``blend``. ``keep_latents`` keeps each window's
     final and prefix latents in the records (for inspection and tests).
     """
-    w, o = resolve_long_options(window, overlap, mode, native_window(pipe.transformer.config))
+    native = native_window(pipe.transformer.config)
+    w, o = resolve_long_options(window, overlap, mode, native)
+    if w > native:
+        logger.warning("window of %d frames is longer than the model's native %d frames", w, native)
     plan = plan_windows(len(guidance), w, o)
     video = _pad_end(guidance, plan.padded_frames)
     gen = torch.Generator().manual_seed(seed)
