@@ -1,4 +1,5 @@
-"""``gsdit dit pairs`` and ``gsdit dit prepare``: GS-DiT training pairs and their latent caches."""
+"""``gsdit dit pairs``, ``gsdit dit prepare``: GS-DiT training pairs and their latent caches;
+``gsdit dit memory``: parameter counts and estimated peak GPU memory of the CogVideoX bases."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ from pathlib import Path
 import typer
 
 from gsdit.errors import InputError
-from gsdit.io.outputs import check_writable_dir
+from gsdit.io.atomic import atomic_path
+from gsdit.io.outputs import check_output_file, check_writable_dir
 from gsdit.pipeline.options import Backend, FieldFrom
 from gsdit.pipeline.sizes import parse_size
 from gsdit.utils.progress import console, make_progress
@@ -15,7 +17,8 @@ from gsdit.utils.progress import console, make_progress
 __all__ = ["dit_app"]
 
 dit_app = typer.Typer(
-    help="GS-DiT data: training pairs, and VAE latents and T5 embeddings of them.", no_args_is_help=True
+    help="GS-DiT data (training pairs, their VAE latents and T5 embeddings) and memory estimates.",
+    no_args_is_help=True,
 )
 
 
@@ -98,3 +101,47 @@ def dit_pairs_cmd(
                 on_pair=lambda i: progress.update(task, completed=i + 1),
             )
     console.print(f"dit pairs: written to {out}/ (next: gsdit dit prepare --pairs {out} ...)")
+
+
+@dit_app.command("memory")
+def dit_memory_cmd(
+    model: list[str] = typer.Option(["2b"], help="2b, 5b, 1.5-5b or all (repeatable)."),
+    frames: int | None = typer.Option(None, help="Frames per video (8k+1; default: the model's native)."),
+    size: str | None = typer.Option(
+        None, help="HEIGHTxWIDTH (multiples of 16; default: the model's native)."
+    ),
+    training: bool = typer.Option(True, help="Also estimate a training step (traces a backward pass)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the JSON report instead of Markdown tables."),
+    out: Path | None = typer.Option(None, help="Also write the JSON report to this file."),
+) -> None:
+    """Parameters and bytes per component and dtype, and estimated peak GPU memory of each offload mode.
+
+    Builds the published CogVideoX configs on the meta device (no weights, no hub) and traces each stage's
+    activations there; nothing is measured (benchmarks/dit_gpu.py measures on a GPU).
+    """
+    import json
+
+    from gsdit.dit.checks import check_frames, check_size
+    from gsdit.dit.memory import model_configs
+    from gsdit.dit.memory_configs import MODELS
+
+    names = list(MODELS) if "all" in [m.lower() for m in model] else model
+    configs = [model_configs(m, "--model") for m in names]
+    if frames is not None:
+        check_frames(frames, "--frames")
+    hw = parse_size(size)
+    if hw is not None:
+        check_size(*hw, "--size")
+    if out is not None:
+        check_output_file(out, "--out", ".json")
+
+    from gsdit.dit.memory_estimate import estimate  # imports diffusers (seconds)
+    from gsdit.dit.memory_report import to_markdown
+
+    height, width = hw or (None, None)
+    reports = [estimate(c, frames, height, width, training=training) for c in configs]
+    text = json.dumps(reports, indent=2)
+    if out is not None:
+        with atomic_path(out) as tmp:
+            tmp.write_text(text + "\n")
+    typer.echo(text if as_json else to_markdown(reports))
