@@ -12,7 +12,12 @@ Never run in CI. Measures, at 49 × 320 × 512 (13 × 40 × 64 latents, 8 320 vi
 3. one denoising step of inference (bf16 weights, CFG batch of 2): time and peak memory;
 4. the whole ``GSDiTPipeline`` (random T5-XXL encoder of 4.7B parameters built on the meta device and
    materialised in bf16 on the GPU, random CogVideoX VAE of the real shape) under: no offload, model CPU
-   offload, model CPU offload + VAE tiling, sequential CPU offload: peak memory and wall time, 2 steps.
+   offload, model CPU offload + VAE tiling (+ VAE slicing), sequential CPU offload: peak memory and wall
+   time, 2 steps.
+
+Beside each measured peak it prints the estimate of ``gsdit.dit.memory_estimate`` for the same shapes
+(parameter counts × bytes, activations traced on the meta device; ``gsdit dit memory`` prints them without
+a GPU), and stores both in the JSON (``estimated_peak_gib``).
 """
 
 from __future__ import annotations
@@ -34,55 +39,17 @@ except ImportError:  # running from a checkout without `pip install -e .`
 
 import torch
 
+from gsdit.dit import memory_configs
 from gsdit.dit.model import add_noise, diffusion_loss, gsdit_forward
 from gsdit.dit.tiny import COGVIDEOX_2B_SCHEDULER, tiny_tokenizer
 from gsdit.dit.widen import widen_patch_embed
 
 log = logging.getLogger("dit_gpu")
 
-# CogVideoX-2b transformer/config.json (diffusers layout)
-TRANSFORMER_2B = dict(
-    num_attention_heads=30,
-    attention_head_dim=64,
-    in_channels=16,
-    out_channels=16,
-    time_embed_dim=512,
-    text_embed_dim=4096,
-    num_layers=30,
-    sample_width=90,
-    sample_height=60,
-    sample_frames=49,
-    patch_size=2,
-    max_text_seq_length=226,
-    spatial_interpolation_scale=1.875,
-    temporal_interpolation_scale=1.0,
-    use_rotary_positional_embeddings=False,
-)
-# CogVideoX-2b vae/config.json
-VAE_2B = dict(
-    block_out_channels=(128, 256, 256, 512),
-    latent_channels=16,
-    layers_per_block=3,
-    norm_num_groups=32,
-    temporal_compression_ratio=4,
-    sample_height=480,
-    sample_width=720,
-    scaling_factor=1.15258426,
-)
-# google/t5-v1_1-xxl encoder, as CogVideoX uses it
-T5_XXL = dict(
-    vocab_size=32128,
-    d_model=4096,
-    d_kv=64,
-    d_ff=10240,
-    num_layers=24,
-    num_heads=64,
-    relative_attention_num_buckets=32,
-    relative_attention_max_distance=128,
-    feed_forward_proj="gated-gelu",
-    dropout_rate=0.0,
-    is_encoder_decoder=False,
-)
+# The published CogVideoX-2b configs (transformer/, vae/, text_encoder/config.json), written out in gsdit
+TRANSFORMER_2B = memory_configs.TRANSFORMER_2B
+VAE_2B = memory_configs.VAE_2B
+T5_XXL = memory_configs.T5_V1_1_XXL
 TINY = dict(
     transformer=dict(
         TRANSFORMER_2B,
@@ -234,7 +201,7 @@ def build_t5(cfg: dict, device, dtype):
     from transformers import T5Config, T5EncoderModel
 
     with torch.device("meta"):
-        te = T5EncoderModel(T5Config(**cfg))
+        te = T5EncoderModel(T5Config.from_dict(dict(cfg)))
     te = te.to(dtype).to_empty(device=device)  # the dtype cast is free on meta: no fp32 copy is ever made
     g = torch.Generator(device).manual_seed(3)
     with torch.no_grad():
@@ -280,6 +247,7 @@ def pipeline_memory(tr, device, sizes: dict, dtype, dry: bool, modes: list[str])
         res: dict = {}
         try:
             pipe.disable_vae_tiling()
+            pipe.disable_vae_slicing()
             if mode == "none":  # first: everything is still on the device
                 pipe.to(device)
             else:
@@ -297,6 +265,10 @@ def pipeline_memory(tr, device, sizes: dict, dtype, dry: bool, modes: list[str])
             elif mode == "model_cpu_offload+vae_tiling":
                 pipe.enable_model_cpu_offload(device=device)
                 pipe.enable_vae_tiling()
+            elif mode == "model_cpu_offload+vae_tiling+vae_slicing":
+                pipe.enable_model_cpu_offload(device=device)
+                pipe.enable_vae_tiling()
+                pipe.enable_vae_slicing()
             elif mode == "sequential_cpu_offload":
                 pipe.enable_sequential_cpu_offload(device=device)
             m = Meter(device)
@@ -314,6 +286,58 @@ def pipeline_memory(tr, device, sizes: dict, dtype, dry: bool, modes: list[str])
         log.info("pipeline %s: %s", mode, res)
     pipe.remove_all_hooks()
     return results
+
+
+def attach_estimates(result: dict, sizes: dict, dry: bool) -> None:
+    """Add ``estimated_peak_gib`` (gsdit.dit.memory_estimate, same shapes) beside each measured peak."""
+    from gsdit.dit.memory_configs import MODELS, ModelConfigs
+    from gsdit.dit.memory_estimate import estimate
+
+    shape = (sizes["frames"], sizes["height"], sizes["width"])
+    cfg = (
+        ModelConfigs(
+            "tiny",
+            "",
+            sizes["transformer"],
+            sizes["vae"],
+            sizes["t5"],
+            shape,
+            max_text_len=sizes["transformer"]["max_text_seq_length"],
+        )
+        if dry
+        else MODELS["2b"]
+    )
+    est = estimate(cfg, *shape)
+    gib = 2**30
+    inf = est["inference"]
+    result["estimate"] = dict(
+        kind=est["kind"] + " (bf16; the dry run measures fp32)" if dry else est["kind"],
+        weights_gib={k: round(v / gib, 3) for k, v in inf["weights_bytes"].items()},
+        stage_activation_gib={k: round(v / gib, 3) for k, v in inf["stage_activation_bytes"].items()},
+        stage_errors=inf["stage_errors"],
+    )
+    step = inf["stage_activation_bytes"].get("step")
+    if "denoise_step" in result and step is not None:
+        result["denoise_step"]["estimated_peak_gib"] = round(
+            (inf["weights_bytes"]["transformer"] + step) / gib, 3
+        )
+    if "train_step" in result:
+        result["train_step"]["estimated_peak_gib"] = round(est["training"]["peak_bytes"] / gib, 3)
+    for mode, row in result.get("pipeline", {}).items():
+        if isinstance(row, dict) and mode in inf["modes"]:
+            peak = inf["modes"][mode]["peak_bytes"]
+            row["estimated_peak_gib"] = None if peak is None else round(peak / gib, 3)
+            row["estimate_set_by"] = inf["modes"][mode]["stage"]
+
+
+def print_comparison(result: dict) -> None:
+    """One line per measured row: measured and estimated peak GiB."""
+    rows = [("training step", result.get("train_step", {})), ("denoise step", result.get("denoise_step", {}))]
+    rows += [(mode, row) for mode, row in result.get("pipeline", {}).items() if isinstance(row, dict)]
+    print(f"{'row':45s} {'measured GiB':>12s} {'estimated GiB':>13s}")
+    for name, row in rows:
+        measured = row.get("peak_mem_gib") or row.get("error") or row.get("skipped") or "-"
+        print(f"{name:45s} {str(measured)[:12]:>12s} {str(row.get('estimated_peak_gib', '-')):>13s}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -387,15 +411,22 @@ def main(argv: list[str] | None = None) -> int:
     # 4. Whole pipeline under each memory mode
     if not args.skip_pipeline:
         tr = build_transformer(tcfg, device, torch.bfloat16)
-        modes = ["none", "model_cpu_offload", "model_cpu_offload+vae_tiling"]
+        modes = [
+            "none",
+            "model_cpu_offload",
+            "model_cpu_offload+vae_tiling",
+            "model_cpu_offload+vae_tiling+vae_slicing",
+        ]
         if not args.skip_sequential:
             modes.append("sequential_cpu_offload")
         result["pipeline"] = pipeline_memory(
             tr, device, sizes, torch.bfloat16 if not dry else torch.float32, dry, modes
         )
+    attach_estimates(result, sizes, dry)
     result["total_s"] = round(time.perf_counter() - t_all, 1)
     text = json.dumps(result, indent=2)
     print(text)
+    print_comparison(result)
     out = args.out or (None if dry else Path(__file__).resolve().parent / "results" / "dit_gpu.json")
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
