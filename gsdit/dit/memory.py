@@ -6,8 +6,11 @@ true shape and no storage, nothing read from the hub, a fraction of a second per
 the exact parameter counts of the checkpoints (the 2b transformer has 1 693 783 872 parameters, its T5-XXL
 encoder 4 762 310 656), and bytes per dtype follow by multiplication:
 
-* ``fp32`` 4, ``bf16`` / ``fp16`` 2 bytes per parameter and per floating buffer (the 2b's sin-cos position
-  table, which ``.to(dtype)`` casts along);
+* ``fp32`` 4, ``bf16`` 2 bytes per parameter and per floating buffer (the 2b's sin-cos position table,
+  which ``.to(dtype)`` casts along);
+* ``fp16``: 2 bytes, except the parameters a model keeps in fp32 when ``from_pretrained`` loads it in fp16
+  (its ``_keep_in_fp32_modules``: T5's ``wo`` projections, 1.0B of its 4.76B parameters; transformers
+  applies this to fp16 only, not to bf16);
 * ``int8/fp8``: weight-only quantisation as torchao / optimum-quanto apply it by default — the weights of
   ``nn.Linear`` layers at 1 byte, everything else (embeddings, convolutions, norms, biases, buffers) kept in
   bf16; per-channel scales (≈ 2 bytes per output row, < 0.1 %) are not counted. This module only counts:
@@ -52,6 +55,7 @@ class ComponentCount:
     params: int  # parameters
     buffer_elems: int  # elements of floating-point buffers (cast with the model's dtype)
     linear_weight_params: int  # parameters in nn.Linear weights (what weight-only int8/fp8 quantises)
+    fp16_kept_fp32_params: int  # parameters from_pretrained keeps in fp32 when loading in fp16
     largest_module: str  # the module holding the most parameters of its own (not its children's)
     largest_module_params: int
 
@@ -62,6 +66,8 @@ class ComponentCount:
         if dtype == "int8/fp8":
             rest = self.params - self.linear_weight_params + self.buffer_elems
             return self.linear_weight_params + 2 * rest
+        if dtype == "fp16":
+            return 2 * (self.params + self.buffer_elems) + 2 * self.fp16_kept_fp32_params
         return DTYPE_BYTES[dtype] * (self.params + self.buffer_elems)
 
     def to_dict(self) -> dict:
@@ -100,7 +106,8 @@ def meta_text_encoder(config: dict) -> nn.Module:
 
 
 def count_module(module: nn.Module, name: str = "") -> ComponentCount:
-    """Count a module's parameters (shared ones once), floating buffers and nn.Linear weights.
+    """Count a module's parameters (shared ones once), floating buffers, nn.Linear weights, and the
+    parameters of its ``_keep_in_fp32_modules`` (matched on a dotted name's parts, as transformers does).
 
     Works alike on the meta device and on a real one (only shapes are read).
     """
@@ -112,12 +119,14 @@ def count_module(module: nn.Module, name: str = "") -> ComponentCount:
         if isinstance(m, nn.Linear) and id(m.weight) not in seen:
             seen.add(id(m.weight))
             linear += m.weight.numel()
+    keep = set(getattr(module, "_keep_in_fp32_modules", None) or ())
+    kept = sum(p.numel() for n, p in module.named_parameters() if keep & set(n.split(".")))
     largest, largest_n = "", 0
     for mod_name, m in module.named_modules():
         n = sum(p.numel() for p in m.parameters(recurse=False))
         if n > largest_n:
             largest, largest_n = mod_name, n
-    return ComponentCount(name, params, buffers, linear, largest, largest_n)
+    return ComponentCount(name, params, buffers, linear, kept, largest, largest_n)
 
 
 def model_configs(model: str | ModelConfigs, what: str = "model") -> ModelConfigs:

@@ -50,8 +50,8 @@ def _workload(r: dict) -> str:
 def counts_table(reports: list[dict]) -> str:
     """Parameters and weight bytes per component and dtype, one block of rows per model."""
     rows = [
-        "| model | component | parameters | fp32 GiB | bf16 / fp16 GiB | int8 / fp8 GiB |",
-        "| --- | --- | ---: | ---: | ---: | ---: |",
+        "| model | component | parameters | fp32 GiB | bf16 GiB | fp16 GiB | int8 / fp8 GiB |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
     seen = set()
     for r in reports:
@@ -64,7 +64,7 @@ def counts_table(reports: list[dict]) -> str:
             b = c["bytes"]
             rows.append(
                 f"| {r['model']} | {label} | {c['params']:,} | {gib(b['fp32'])} | {gib(b['bf16'])} "
-                f"| {gib(b['int8/fp8'])} |"
+                f"| {gib(b['fp16'])} | {gib(b['int8/fp8'])} |"
             )
         total = {
             dt: sum(comps[k]["bytes"][dt] for k in ("transformer_gsdit", "vae", "text_encoder")) for dt in b
@@ -72,7 +72,7 @@ def counts_table(reports: list[dict]) -> str:
         n = sum(comps[k]["params"] for k in ("transformer_gsdit", "vae", "text_encoder"))
         rows.append(
             f"| {r['model']} | **GS-DiT pipeline** | {n:,} | {gib(total['fp32'])} | {gib(total['bf16'])} "
-            f"| {gib(total['int8/fp8'])} |"
+            f"| {gib(total['fp16'])} | {gib(total['int8/fp8'])} |"
         )
     return "\n".join(rows)
 

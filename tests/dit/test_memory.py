@@ -139,6 +139,9 @@ def test_bytes_per_dtype(counts):
     # T5: everything but the 32128 × 4096 embedding, the norms and the position buckets is an nn.Linear
     assert t5.params - t5.linear_weight_params == 32128 * 4096 + 49 * 4096 + 32 * 64
     assert t5.weight_bytes("int8/fp8") == t5.linear_weight_params + 2 * (t5.params - t5.linear_weight_params)
+    # in fp16, from_pretrained keeps T5's 24 `wo` projections (4096 × 10240 each) in fp32
+    assert t5.fp16_kept_fp32_params == 24 * 10240 * 4096
+    assert t5.weight_bytes("fp16") == 2 * t5.params + 2 * 24 * 10240 * 4096
     tr = counts["2b"]["transformer"]
     assert tr.buffer_elems == (226 + 13 * 30 * 45) * 1920  # the sin-cos table for 49 × 480 × 720
     assert tr.weight_bytes("fp16") == 2 * (tr.params + tr.buffer_elems)
@@ -155,6 +158,9 @@ def test_count_module_by_hand():
     assert (c.params, c.buffer_elems, c.linear_weight_params) == (12 + 3 + 6 + 2, 5, 12)
     assert (c.largest_module, c.largest_module_params) == ("0", 15)
     assert c.weight_bytes("fp32") == 4 * 28 and c.weight_bytes("int8/fp8") == 12 + 2 * (11 + 5)
+    m._keep_in_fp32_modules = ["1"]  # as transformers names modules to keep in fp32 under fp16
+    c = count_module(m)
+    assert c.fp16_kept_fp32_params == 8 and c.weight_bytes("fp16") == 2 * 28 + 2 * 8
 
 
 def _public(config) -> dict:
