@@ -102,6 +102,11 @@ class Workload:
         return (self.frames - 1) // temporal + 1, self.height // spatial, self.width // spatial
 
 
+def _bf16(model: torch.nn.Module) -> torch.nn.Module:
+    """The model cast to bf16 (``nn.Module.to`` itself: diffusers' override warns about fp32 modules)."""
+    return torch.nn.Module.to(model, dtype=BF16)
+
+
 def _meta(*shape, dtype=BF16) -> torch.Tensor:
     return torch.empty(*shape, device="meta", dtype=dtype)
 
@@ -140,11 +145,11 @@ def trace_inference(cfg: ModelConfigs, work: Workload) -> tuple[dict[str, int], 
             log.warning("%s: stage %s fails on these shapes: %s", cfg.name, name, errors[name])
 
     with torch.no_grad(), fused_attention():
-        te = meta_text_encoder(cfg.text_encoder).to(BF16)
+        te = _bf16(meta_text_encoder(cfg.text_encoder))
         ids = torch.zeros(1, cfg.max_text_len, dtype=torch.long, device="meta")
         run("text", lambda: te(ids)[0].to(BF16))
 
-        vae = meta_vae(cfg.vae).to(BF16).eval()
+        vae = _bf16(meta_vae(cfg.vae)).eval()
         frames = _meta(1, len(guidance_frame_indices(work.frames, 4)), 3, work.height, work.width)
         z_vae = _meta(1, cfg.vae["latent_channels"], t_lat, h, w)
         variants = (("", False, False), ("_tiled", True, False), ("_tiled_sliced", True, True))
@@ -162,7 +167,7 @@ def trace_inference(cfg: ModelConfigs, work: Workload) -> tuple[dict[str, int], 
             if not slicing:  # slicing splits batches: decoding one video is unchanged
                 run("decode" + suffix, lambda: vae.decode(z_vae).sample)
 
-        tr = meta_transformer(cfg.transformer, GUIDANCE_CHANNELS).to(BF16).eval()
+        tr = _bf16(meta_transformer(cfg.transformer, GUIDANCE_CHANNELS)).eval()
         n_pad = temporal_padding(tr.config, t_lat)
         c = cfg.transformer["out_channels"]
         z = _meta(n_cfg, n_pad + t_lat, c, h, w)
@@ -230,7 +235,7 @@ def trace_training(cfg: ModelConfigs, work: Workload, batch: int = 1) -> dict[st
     from gsdit.dit.model import diffusion_loss, gsdit_forward, rotary_embeddings, temporal_padding
 
     t_lat, h, w = work.latent(cfg.vae)
-    tr = meta_transformer(cfg.transformer, GUIDANCE_CHANNELS).to(BF16).train()
+    tr = _bf16(meta_transformer(cfg.transformer, GUIDANCE_CHANNELS)).train()
     tr.enable_gradient_checkpointing(_checkpoint)
     n_pad = temporal_padding(tr.config, t_lat)
     c = cfg.transformer["out_channels"]

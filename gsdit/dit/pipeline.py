@@ -8,28 +8,29 @@ away from, so both branches of CFG receive them: the unconditional branch is D([
 conditional one D([z_t, g], c_text, t); ε̂ = ε̂_∅ + w·(ε̂_text − ε̂_∅) therefore only amplifies the text
 condition, while the render steers both (as CogVideoX-Fun treats its control video).
 
-Memory options (methods of diffusers' ``DiffusionPipeline`` plus the VAE ones defined here):
+Memory options (methods of diffusers' ``DiffusionPipeline`` plus the VAE ones defined here), with the peak
+GPU memory *estimated* by ``gsdit dit memory`` for the 2B GS-DiT at 49×320×512 in bf16 (parameter counts ×
+bytes, activations traced on the meta device; ``benchmarks/dit_gpu.py`` measures them on a GPU, none was
+lent when this was written):
 
 =============================== ==================================================== ====================
-option                          what it does                                         peak GPU memory,
-                                                                                     2B, 49×320×512, bf16
+option                          what it does                                         estimated peak
 =============================== ==================================================== ====================
-none (``pipe.to("cuda")``)      all weights resident: T5-XXL 4.7B (9.5 GB),          not measured yet
-                                transformer 1.7B (3.4 GB), VAE 0.2B (0.4 GB)
-``enable_model_cpu_offload()``  each model moved to the GPU only while it runs       not measured yet
-                                (peak ≈ the largest of T5, transformer + attention,
-                                VAE decode); the VAE stays resident after encoding
-                                the guidance (0.4 GB)
-``enable_sequential_cpu_offload`` submodule by submodule; slowest, smallest peak     not measured yet
-``enable_vae_slicing()``        VAE encodes / decodes one clip of the batch at a     not measured yet
-                                time (matters for batch > 1 and guidance encoding)
-``enable_vae_tiling()``         VAE works on overlapping spatial tiles; lowers the   not measured yet
-                                decode peak, which dominates at 480×720
+none (``pipe.to("cuda")``)      all weights resident: T5-XXL 4.76B (8.9 GiB),        23.1 GiB
+                                transformer 1.69B (3.2 GiB), VAE 0.22B (0.4 GiB)
+``enable_model_cpu_offload()``  each model moved to the GPU only while it runs; T5   19.9 GiB
+                                is still resident while the VAE encodes the
+                                guidance, and the VAE stays from then on
+``enable_sequential_cpu_offload`` submodule by submodule; slowest                    10.9 GiB
+``enable_vae_tiling()``         VAE works on overlapping spatial tiles               with model offload:
+                                                                                     14.9 GiB
+``enable_vae_slicing()``        VAE encodes / decodes one clip of a batch at a time; + tiling + model
+                                the guidance frames are a batch of T one-frame clips offload: 9.7 GiB
 =============================== ==================================================== ====================
 
-The GPU numbers come from ``benchmarks/dit_gpu.py`` (``benchmarks/results/dit_gpu.json``); no GPU was
-available when this was written, so none is claimed here. A creator's 24 GB card is the target of model
-CPU offload + VAE tiling.
+At every size the encoding of the guidance frames (all T = 13 clips in one batch) sets the peak unless the
+VAE slices; at 480×720 it even fails without tiling or slicing (diffusers' ``CogVideoXSafeConv3d`` splits the
+3-frame padded input into pieces shorter than its kernel). See ``gsdit/dit/README.md``.
 """
 
 from __future__ import annotations
