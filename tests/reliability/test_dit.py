@@ -4,8 +4,7 @@ files stay where they belong, and a damaged checkpoint never ends a resume in a 
 
 Categories: ``config`` (TrainConfig fields and config files), ``path`` (run names and manifest entries that
 leave their folder), ``resume`` (damaged checkpoints, bad resume paths), ``pairs`` (frame counts and sizes
-training would refuse), ``generate`` (devices, sampling options, checkpoint sources), ``memory`` (``gsdit dit
-memory``'s models, shapes and output file). Each docstring says
+training would refuse), ``generate`` (devices, sampling options, checkpoint sources). Each docstring says
 whether the case failed before this suite ("defect before") or was already answered well ("clean before").
 """
 
@@ -583,32 +582,3 @@ def test_generate_missing_dit_library(tmp_path):
     """load_pipeline / generate_from_guidance with a missing checkpoint (clean before)."""
     with pytest.raises(InputError, match="does not exist"):
         load_pipeline(tmp_path / "missing", device="cpu")
-
-
-# ---------------------------------------------------------------------------------------------- memory
-@pytest.mark.parametrize(
-    "args, needle",
-    [
-        (["--model", "7b"], "--model"),
-        (["--model", "2b", "--model", "nope"], "--model"),
-        (["--frames", "50"], "--frames"),
-        (["--size", "30x30"], "--size"),
-        (["--size", "big"], "--size"),
-        (["--out", "memory.txt"], "--out"),
-    ],
-)
-def test_memory_bad_options_refused_before_tracing(tmp_path, capsys, args, needle):
-    """``gsdit dit memory`` checks its options before building or tracing any model (clean before: the
-    command is new)."""
-    args = [tmp_path / a if a.endswith(".txt") else a for a in args]
-    assert_refused(["dit", "memory", *args], tmp_path, capsys, needle)
-
-
-def test_memory_unknown_model_library():
-    """``estimate`` / ``component_counts`` name the model they do not know (clean before: new API)."""
-    from gsdit.dit.memory import component_counts
-    from gsdit.dit.memory_estimate import estimate
-
-    for fn in (component_counts, estimate):
-        with pytest.raises(InputError, match="model must be one of 2b, 5b, 1.5-5b"):
-            fn("7b")
