@@ -36,6 +36,8 @@ __all__ = [
     "guidance_frame_indices",
     "frames_to_tensor",
     "encode_guidance",
+    "safe_chunk",
+    "SAFE_CONV_GIB",
     "encode_video_posterior",
     "sample_video_latents",
 ]
@@ -88,7 +90,10 @@ def encode_guidance(
 ) -> torch.Tensor:  # [B, T, C, h, w] scaled latents
     """Encode each guidance frame on its own (see module docstring) into one latent frame.
 
-    The B·T frames are encoded as one batch of clips, ``chunk_frames`` clips at a time (None: all at once).
+    The B·T frames are encoded as one batch of clips, ``chunk_frames`` clips at a time (None: as many as
+    :func:`safe_chunk` allows: diffusers' CogVideoX convolutions split an input of more than 2 Gi elements
+    ×2 bytes along time, which a batch of 1-frame clips cannot survive — 13 guidance frames at 480×720 would
+    raise).
     With ``vae.enable_slicing()`` the VAE itself goes clip by clip; with ``vae.enable_tiling()`` each clip
     is encoded in overlapping spatial tiles. Runs in the VAE's dtype on ``device`` (default: the VAE's;
     with CPU offload, the pipeline's execution device, where the offload hook moves the VAE).
@@ -101,11 +106,27 @@ def encode_guidance(
     if encoding == "pad3-black":
         clips = torch.cat([torch.full_like(clips, -1.0).expand(-1, -1, 3, -1, -1), clips], dim=2)
     clips = clips.to(device=device or vae.device, dtype=vae.dtype)
-    step = chunk_frames or clips.shape[0]
+    step = chunk_frames or safe_chunk(vae, h, w, clips.shape[2])
     latents = [vae.encode(clips[i : i + step]).latent_dist.mode() for i in range(0, clips.shape[0], step)]
     lat = torch.cat(latents)  # [B*T, C, 1, h, w]
     assert lat.shape[2] == 1, lat.shape
     return (lat[:, :, 0] * _vae_scaling(vae)).reshape(b, t, *lat.shape[1:2], *lat.shape[3:])
+
+
+SAFE_CONV_GIB = 2.0
+"""diffusers' ``CogVideoXSafeConv3d`` splits its input along time above this many GiB (elements × 2 bytes)."""
+
+
+def safe_chunk(vae, height: int, width: int, frames: int = 1) -> int:
+    """The most ``frames``-frame clips of ``height``×``width`` one VAE encoder call can take while every
+    encoder convolution's input stays within :data:`SAFE_CONV_GIB` (the causal convolutions pad time by
+    2 frames): at block i the input has ``block_out_channels[i]`` channels at 1/2^i of the size."""
+    channels = [3, *getattr(vae.config, "block_out_channels", (128,))]
+    per_clip = 0
+    for i, c in enumerate(channels):
+        s = 2 ** max(i - 1, 0)  # conv_in and block 0 run at full size, block i at 1/2^i
+        per_clip = max(per_clip, c * (frames + 2) * -(-height // s) * -(-width // s))
+    return max(1, int(SAFE_CONV_GIB * 1024**3 / 2 // per_clip))
 
 
 @torch.no_grad()

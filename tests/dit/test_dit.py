@@ -201,6 +201,21 @@ def test_single_frame_encoding_equals_three_copies_in_front(tiny_pipe):
     assert (black - lat).abs().max() > 1e-2
 
 
+def test_guidance_chunks_stay_below_the_safe_convolution_split():
+    """13 guidance frames of CogVideoX's VAE at 480x720 in one call would make CogVideoXSafeConv3d split
+    1-frame clips along time (and raise): the default chunk keeps every encoder input below 2 GiB."""
+    from types import SimpleNamespace
+
+    from gsdit.dit.guidance import safe_chunk
+
+    vae = SimpleNamespace(config=SimpleNamespace(block_out_channels=(128, 256, 256, 512)))
+    n = safe_chunk(vae, 480, 720)
+    # widest input: block 0's 128 channels at full size over 1 + 2 (causal padding) frames
+    elements = lambda k: k * 128 * 3 * 480 * 720  # noqa: E731
+    assert elements(n) * 2 / 1024**3 <= 2.0 < elements(n + 1) * 2 / 1024**3
+    assert n < 13 and safe_chunk(vae, 60, 90) >= 13 and safe_chunk(vae, 10_000, 10_000) == 1
+
+
 def test_guidance_encoding_is_slicing_tiling_and_chunk_aware(tiny_pipe):
     vae = tiny_pipe.vae
     frames = torch.rand(2, 3, 3, 64, 64, generator=torch.Generator().manual_seed(1)) * 2 - 1
