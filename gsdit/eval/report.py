@@ -36,6 +36,7 @@ __all__ = [
     "TrackingReport",
     "NovelViewReport",
     "check_outputs",
+    "check_writable",
     "read_report",
     "plot_tracking",
 ]
@@ -53,7 +54,7 @@ PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".tif", ".tif
 # --- output locations ---------------------------------------------------------------------------------------
 
 
-def _check_writable(path: Path, flag: str) -> None:
+def check_writable(path: Path, flag: str) -> None:
     """``path`` can be created or replaced: not a folder, below a writable folder (or one to be made)."""
     if path.is_dir():
         raise InputError(f"{flag} {path} is a folder, not a file")
@@ -79,7 +80,7 @@ def check_outputs(
     js = Path(json_path) if json_path is not None else None
     png = Path(plot_path) if plot_path is not None else (js.with_suffix(".png") if js is not None else None)
     if js is not None:
-        _check_writable(js, "--json")
+        check_writable(js, "--json")
     if png is not None:
         flag = "--plot" if plot_path is not None else "--json"
         if png.suffix.lower() not in PLOT_SUFFIXES:
@@ -89,7 +90,7 @@ def check_outputs(
             )
         if js is not None and png.resolve() == js.resolve():
             raise InputError(f"--plot {png} is the same file as --json")
-        _check_writable(png, flag)
+        check_writable(png, flag)
     return js, png
 
 
