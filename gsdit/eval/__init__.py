@@ -11,8 +11,10 @@
 The benchmarks behind ``gsdit eval`` (imported from their modules, not from here):
 :mod:`gsdit.eval.videos` (the data sources as query videos), :mod:`gsdit.eval.tracking_runner`
 (:func:`~gsdit.eval.tracking_runner.eval_tracking`), :mod:`gsdit.eval.novel_view`
-(:func:`~gsdit.eval.novel_view.eval_novel_view`) and :mod:`gsdit.eval.report` (the typed
-``TrackingReport`` / ``NovelViewReport``: JSON, tables, plots).
+(:func:`~gsdit.eval.novel_view.eval_novel_view`), :mod:`gsdit.eval.repair`
+(:func:`~gsdit.eval.repair.eval_repair`: guidance, Telea and GS-DiT against true novel views, its report in
+:mod:`gsdit.eval.repair_report`) and :mod:`gsdit.eval.report` (the typed ``TrackingReport`` /
+``NovelViewReport``: JSON, tables, plots).
 """
 
 from gsdit.eval.datasets import (

@@ -55,8 +55,9 @@ from gsdit.eval.novel_view import (
     _unavailable,
 )
 from gsdit.eval.repair_report import METHODS, RepairReport, nan_mean
-from gsdit.eval.videos import MAX_SYNTH_PIXELS, MIN_SYNTH_SIZE, synth_seeds
+from gsdit.eval.videos import MAX_SYNTH_PIXELS, MIN_SYNTH_FRAMES, MIN_SYNTH_SIZE, synth_seeds
 from gsdit.field import render_field
+from gsdit.field.multi import parse_references
 from gsdit.io.contact_sheet import contact_sheet
 from gsdit.synth.dataset import sequence_scene
 from gsdit.synth.raycast import render_scene
@@ -209,17 +210,20 @@ def check_repair_options(
         source = resolve_dit_source(dit, "--dit")
         if size is None or frames is None:
             shape = _local_native(source)
-            native = True
+            native = True  # (part of) the shape comes from the checkpoint
     if shape is not None or size is not None:
         T = frames if frames is not None else shape[0]
         hw = tuple(size) if size is not None else shape[1:]
         _check_shape(T, hw, native)
         size, frames = hw, T
-    # the field options as the field-only protocol checks them (its square shape check is replaced above)
+    # the field options as the field-only protocol checks them (its square shape check is replaced above);
+    # --references frames against the frame count once it is known (after loading, for a hub id)
     _check_options(
         "synth", None, num_videos, field, tracks_method, degrees, 1, None, backend,
-        frames or 2, MIN_SYNTH_SIZE, references,
+        frames or MIN_SYNTH_FRAMES, MIN_SYNTH_SIZE, references if frames is not None else None,
     )  # fmt: skip
+    if references is not None and frames is None:
+        parse_references(references, 1 << 30)
     return RepairPlan(source, seeds, dirs, frames, size, native)
 
 
@@ -257,13 +261,14 @@ def score_video(
     original_last: np.ndarray,  # [H, W, 3] the source video's last frame
     lpips: bool = True,
 ) -> dict[str, Any]:
-    """One method's scores on one run (module docstring): ``per_frame`` [T] dicts of :func:`frame_scores`,
+    """One method's scores on one run (module docstring): ``per_frame`` {score: [T]} of :func:`frame_scores`,
     ``mean_over_frames``, ``pooled`` (PSNR of the MSE over every pixel of the region in the run),
     ``last_frame`` (against ``original_last``; PSNR / SSIM per region and ``lpips``: a number, or None when
     unavailable) and ``lpips_reason``."""
     v, gt, orig = _float(video), _float(truth), _float(original_last)
     T, H, W, _ = v.shape
-    per_frame = [frame_scores(v[t], gt[t], alpha[t]) for t in range(T)]
+    frames = [frame_scores(v[t], gt[t], alpha[t]) for t in range(T)]
+    per_frame = {k: [f[k] for f in frames] for k in frames[0]}
     covered = (alpha >= COVERAGE_THRESHOLD).reshape(T * H, W)
     flat_v, flat_gt = v.reshape(T * H, W, 3), gt.reshape(T * H, W, 3)
     pooled = {
@@ -274,7 +279,7 @@ def score_video(
     last = frame_scores(v[-1], orig, alpha[-1])
     lp, reason = _lpips_or_reason(v[-1], orig) if lpips else (None, "not computed")
     return {
-        "mean_over_frames": {k: nan_mean([f[k] for f in per_frame]) for k in per_frame[0]},
+        "mean_over_frames": {k: nan_mean(values) for k, values in per_frame.items()},
         "pooled": pooled,
         "last_frame": {**last, "lpips": lp},
         "lpips_reason": reason,
@@ -282,7 +287,7 @@ def score_video(
     }
 
 
-def _load(plan: RepairPlan, device, dtype, offload):
+def _load(plan: RepairPlan, device, dtype, offload, references):
     from gsdit.dit.generate import load_pipeline  # torch + diffusers: only when a DiT is evaluated
 
     pipe = load_pipeline(plan.source, device=device, dtype=dtype, offload=offload)
@@ -290,6 +295,8 @@ def _load(plan: RepairPlan, device, dtype, offload):
     frames = plan.frames if plan.frames is not None else T
     size = plan.size if plan.size is not None else (H, W)
     _check_shape(frames, size, plan.size is None)
+    if references is not None:
+        parse_references(references, frames)
     return pipe, frames, size
 
 
@@ -324,20 +331,18 @@ def eval_repair(
         None if dit is None else str(dit), num_videos, directions, degrees, field, tracks_method,
         references, size, frames, steps, guidance_scale, seed, device, backend, telea_radius, dtype, offload,
     )  # fmt: skip
-    pipe, T, (H, W) = (None, plan.frames, plan.size)
+    pipe, T, size = None, plan.frames, plan.size
     if plan.source is not None:
-        pipe, T, (H, W) = _load(plan, device, dtype, offload)
+        pipe, T, size = _load(plan, device, dtype, offload, references)
+    H, W = size
     methods = METHODS if pipe is not None else METHODS[:2]
-    task = (
-        progress.add_task("repair (synth)", total=len(plan.seeds) * len(plan.directions))
-        if progress
-        else None
-    )
+    total = len(plan.seeds) * len(plan.directions)
+    task = progress.add_task("repair (synth)", total=total) if progress is not None else None
     runs: list[dict[str, Any]] = []
     sheet: list[tuple[str, dict[str, np.ndarray]]] = []
-    timing = {"field_and_truth": 0.0, "telea": 0.0, "generate": 0.0, "scoring": 0.0}
-    lpips_reason = None
-    for i, scene_seed in enumerate(plan.seeds):
+    timing = dict.fromkeys(("field_and_truth", "telea", "generate", "scoring") if pipe else
+                           ("field_and_truth", "telea", "scoring"), 0.0)  # fmt: skip
+    for scene_seed in plan.seeds:
         t = time.perf_counter()
         scene, _ = sequence_scene(int(scene_seed), T, H, W)
         src = render_scene(scene)
@@ -359,43 +364,79 @@ def eval_repair(
             timing["telea"] += time.perf_counter() - t
             gen_seed = seed + 8 * int(scene_seed) + ARCBALL_DIRECTIONS.index(direction)
             if pipe is not None:
-                from gsdit.dit.generate import generate_from_guidance
-
                 t = time.perf_counter()
-                (videos["generated"],) = generate_from_guidance(
-                    [videos["guidance"]], plan.source, prompt=text, num_inference_steps=steps,
-                    guidance_scale=guidance_scale, seed=gen_seed, pipe=pipe,
-                )  # fmt: skip
+                videos["generated"] = _generate(pipe, plan.source, videos["guidance"], text, steps,
+                                                guidance_scale, gen_seed)  # fmt: skip
                 timing["generate"] += time.perf_counter() - t
             t = time.perf_counter()
             scores = {m: score_video(videos[m], truth, out.alpha, src.rgb[-1]) for m in methods}
-            lpips_reason = lpips_reason or scores["guidance"]["lpips_reason"]
-            coverage = [float(c) for c in (~holes).mean(axis=(1, 2))]
             runs.append(
                 {
                     "name": f"synth-{scene_seed}",
                     "seed": int(scene_seed),
                     "direction": direction,
                     "references": refs,
-                    "prompt": text,
+                    "prompt": text if pipe is not None else None,
                     "generator_seed": gen_seed if pipe is not None else None,
-                    "coverage": coverage,
+                    "coverage": [float(c) for c in (~holes).mean(axis=(1, 2))],
                     "hole_fraction": float(holes.mean()),
+                    "lpips_reason": scores["guidance"]["lpips_reason"],
                     "methods": {
-                        m: {k: v for k, v in s.items() if k != "lpips_reason"} for m, s in scores.items()
+                        m: {k: v for k, v in sc.items() if k != "lpips_reason"} for m, sc in scores.items()
                     },
                 }
             )
             timing["scoring"] += time.perf_counter() - t
-            if _on_sheet(i, direction, plan, sheet_runs, len(sheet)):
+            if _on_sheet(direction, plan, sheet_runs, len(sheet)):
                 sheet.append((f"{scene_seed}/{direction}", {**videos, "truth": truth}))
             if task is not None:
                 progress.advance(task)
+    lp = next((r["lpips_reason"] for r in runs if r["lpips_reason"]), None)
+    for r in runs:
+        r.pop("lpips_reason")
     lp_available = any(r["methods"]["guidance"]["last_frame"]["lpips"] is not None for r in runs)
-    protocol = {
+    protocol = _protocol(plan, T, (H, W), degrees, field, tracks_method, references, backend, telea_radius)
+    if pipe is not None:
+        protocol["sampling"] = {
+            "steps": steps,
+            "guidance_scale": guidance_scale,
+            "seed": seed,
+            "generator_seed": "seed + 8·scene seed + direction index",
+            "prompt": "scene caption" if prompt is None else prompt,
+            "device": str(pipe._execution_device),
+            "dtype": str(pipe.transformer.dtype).removeprefix("torch."),
+            "offload": offload,
+        }
+    sheet_img = contact_sheet(contact_sheet_rows(sheet), _sheet_frames(T), _thumb(W)) if sheet else None
+    return RepairReport.build(
+        protocol,
+        methods,
+        runs,
+        lpips="available" if lp_available else _unavailable(lp),
+        timings=timing,
+        seconds=time.perf_counter() - t0,
+        sheet=sheet_img,
+    )
+
+
+def _generate(
+    pipe, source, guidance, prompt, steps, guidance_scale, seed
+) -> np.ndarray:  # [T, H, W, 3] uint8
+    from gsdit.dit.generate import generate_from_guidance  # torch + diffusers: only with a DiT
+
+    (video,) = generate_from_guidance(
+        [guidance], source, prompt=prompt, num_inference_steps=steps, guidance_scale=guidance_scale,
+        seed=seed, pipe=pipe,
+    )  # fmt: skip
+    return video
+
+
+def _protocol(plan, T, size, degrees, field, tracks_method, references, backend, telea_radius) -> dict:
+    """The report's protocol record (``sampling`` filled in by the caller when a DiT ran)."""
+    return {
         "seeds": list(plan.seeds),
         "frames": T,
-        "size": [H, W],
+        "size": list(size),
         "native_size": plan.native or plan.size is None,
         "trajectory": f"arcball:DIR:{degrees:g}",
         "degrees": degrees,
@@ -414,35 +455,14 @@ def eval_repair(
             "mask": "holes, per frame",
         },
         "dit": plan.source,
-        "sampling": None
-        if pipe is None
-        else {
-            "steps": steps,
-            "guidance_scale": guidance_scale,
-            "seed": seed,
-            "generator_seed": "seed + 8·scene seed + direction index",
-            "prompt": "scene caption" if prompt is None else prompt,
-            "device": str(pipe._execution_device),
-            "dtype": str(pipe.transformer.dtype).removeprefix("torch."),
-            "offload": offload,
-        },
+        "sampling": None,
         "per_frame_reference": "ray-cast true novel view c2w_src(t) @ offset(t) at time t",
         "last_frame_reference": "original last frame (the arcball's last camera is the source camera)",
         "ssim_mask": "full-image SSIM map averaged over the region, 5-px border excluded",
     }
-    sheet_img = contact_sheet(contact_sheet_rows(sheet), _sheet_frames(T), _thumb(W)) if sheet else None
-    return RepairReport.build(
-        protocol,
-        methods,
-        runs,
-        lpips="available" if lp_available else _unavailable(lpips_reason),
-        timings=timing,
-        seconds=time.perf_counter() - t0,
-        sheet=sheet_img,
-    )
 
 
-def _on_sheet(scene_index: int, direction: str, plan: RepairPlan, sheet_runs: int, taken: int) -> bool:
+def _on_sheet(direction: str, plan: RepairPlan, sheet_runs: int, taken: int) -> bool:
     if taken >= sheet_runs:
         return False
     if len(plan.seeds) == 1:
@@ -451,7 +471,7 @@ def _on_sheet(scene_index: int, direction: str, plan: RepairPlan, sheet_runs: in
 
 
 def _sheet_frames(T: int) -> list[int]:
-    return sorted({T // 4, (3 * T) // 8, T // 2, (5 * T) // 8})  # the arcball's far half: the largest holes
+    return sorted({T // 4, (3 * T) // 8, T // 2, (5 * T) // 8})  # around the turning point: large holes
 
 
 def _thumb(W: int) -> int:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shlex
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -52,6 +53,9 @@ SCORES = ("psnr_all", "psnr_covered", "psnr_hole", "ssim_all", "ssim_covered", "
 ACCEPTANCE = {"psnr_all_gain_db": 3.0, "psnr_hole_gain_db": 6.0, "psnr_covered_loss_db": 1.0}
 """Issue 14's bar for GS-DiT against its guidance (mean over frames): ≥ 3 dB over all pixels, ≥ 6 dB over
 hole pixels, at most 1 dB lower over covered pixels; and, as a goal, a higher hole SSIM than Telea's."""
+
+JSON_DIGITS = 6
+"""Significant digits of the numbers in a written report (PSNR to ~1e-4 dB, SSIM to ~1e-6)."""
 
 _LABELS = {"guidance": "guidance", "telea": "Telea", "generated": "GS-DiT"}
 
@@ -138,7 +142,7 @@ class RepairReport:
         T = len(runs[0]["coverage"])
         curves = {
             m: {
-                k: [nan_mean([r["methods"][m]["per_frame"][t][k] for r in runs]) for t in range(T)]
+                k: [nan_mean([r["methods"][m]["per_frame"][k][t] for r in runs]) for t in range(T)]
                 for k in SCORES
             }
             for m in methods
@@ -165,8 +169,7 @@ class RepairReport:
         p = self.protocol
         args = ["gsdit", "eval", "novel-view", "--data", "synth", "--dit", p["dit"] or "none"]
         args += ["--videos", str(len(p["seeds"]))]
-        if not p["native_size"]:
-            args += ["--size", f"{p['size'][0]}x{p['size'][1]}", "--frames", str(p["frames"])]
+        args += ["--size", f"{p['size'][0]}x{p['size'][1]}", "--frames", str(p["frames"])]  # native or not
         if list(p["directions"]) != list(ARCBALL_DIRECTIONS):
             args += ["--directions", ",".join(p["directions"])]
         if p["degrees"] != 30.0:
@@ -243,7 +246,7 @@ class RepairReport:
         written = []
         if self.sheet is not None:
             with atomic_path(png) as tmp:
-                Image.fromarray(self.sheet).save(tmp, format="PNG")
+                Image.fromarray(self.sheet).save(tmp, format="PNG", optimize=True)
             name = png.name if png.parent == js.parent else str(png)
             written.append(png)
         else:
@@ -251,7 +254,7 @@ class RepairReport:
         doc = replace(self, sheet_file=name).to_json()
         doc["command"] = self.command(json_path)
         with atomic_path(js) as tmp:
-            tmp.write_text(json.dumps(_portable(doc), indent=1) + "\n")
+            tmp.write_text(_dumps(_portable(doc)) + "\n")
         with atomic_path(md) as tmp:
             tmp.write_text(_portable(self.markdown(json_path, name)))
         return [js, md, *written]
@@ -261,7 +264,7 @@ class RepairReport:
         if self.sheet is None:
             raise InputError("this report has no contact sheet (no run was kept for it)")
         with atomic_path(path) as tmp:
-            Image.fromarray(self.sheet).save(tmp, format="PNG")
+            Image.fromarray(self.sheet).save(tmp, format="PNG", optimize=True)
         return Path(path)
 
     # ------------------------------------------------------------------ tables
@@ -384,6 +387,24 @@ class RepairReport:
         if sheet_name is not None:
             lines += ["", f"![contact sheet]({sheet_name})", ""]
         return "\n".join(lines) + "\n"
+
+
+def _rounded(x: Any, digits: int = JSON_DIGITS) -> Any:
+    """Every float of a JSON value to ``digits`` significant digits."""
+    if isinstance(x, dict):
+        return {k: _rounded(v, digits) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_rounded(v, digits) for v in x]
+    return float(f"{x:.{digits}g}") if isinstance(x, float) else x
+
+
+_FLAT_LIST = re.compile(r"\[\s+([^\[\]{}\"]*?)\s+\]")
+
+
+def _dumps(doc: dict[str, Any]) -> str:
+    """Indented JSON with lists of numbers on one line each (per-frame curves stay readable and small)."""
+    text = json.dumps(_rounded(doc), indent=1, ensure_ascii=False)
+    return _FLAT_LIST.sub(lambda m: "[" + re.sub(r"\s+", " ", m.group(1)) + "]", text)
 
 
 def _portable(x: Any) -> Any:

@@ -63,7 +63,7 @@ def test_a_perfect_video_scores_inf_and_one_everywhere():
     assert m["psnr_all"] == m["psnr_covered"] == m["psnr_hole"] == math.inf
     assert m["ssim_all"] == pytest.approx(1.0) and m["ssim_hole"] == pytest.approx(1.0)
     assert s["pooled"]["psnr_hole"] == math.inf
-    assert math.isnan(s["per_frame"][0]["psnr_hole"])  # frame 0 has no hole pixel
+    assert math.isnan(s["per_frame"]["psnr_hole"][0])  # frame 0 has no hole pixel
 
 
 def test_guidance_scores_match_an_independent_computation():
@@ -72,7 +72,7 @@ def test_guidance_scores_match_an_independent_computation():
     s = score_video(guidance, truth, alpha, orig_last, lpips=False)
     hole = alpha < 0.5
     for t in range(1, T):
-        f = s["per_frame"][t]
+        f = {k: v[t] for k, v in s["per_frame"].items()}
         assert f["psnr_hole"] == pytest.approx(
             _psnr(guidance[t][hole[t]], truth[t][hole[t]]), rel=1e-6, abs=1e-6
         )
@@ -171,7 +171,7 @@ def test_report_averages_acceptance_and_round_trip(tmp_path):
         )
         curve = rep.curves[m]["psnr_hole"]
         assert math.isnan(curve[0]) and curve[2] == pytest.approx(
-            np.mean([r["methods"][m]["per_frame"][2]["psnr_hole"] for r in runs])
+            np.mean([r["methods"][m]["per_frame"]["psnr_hole"][2] for r in runs])
         )
     g, b, t = (rep.summary[m]["mean_over_frames"] for m in ("generated", "guidance", "telea"))
     a = rep.acceptance
@@ -185,8 +185,8 @@ def test_report_averages_acceptance_and_round_trip(tmp_path):
     written = rep.write(tmp_path / "r.json")
     assert [p.name for p in written] == ["r.json", "r.md"]  # no sheet was built
     back = RepairReport.read(tmp_path / "r.json")
-    assert back.summary["telea"]["mean_over_frames"]["psnr_hole"] == pytest.approx(t["psnr_hole"])
-    assert back.runs[0]["methods"]["generated"]["per_frame"][0]["psnr_hole"] is None  # NaN is null in JSON
+    assert back.summary["telea"]["mean_over_frames"]["psnr_hole"] == pytest.approx(t["psnr_hole"], rel=1e-5)
+    assert back.runs[0]["methods"]["generated"]["per_frame"]["psnr_hole"][0] is None  # NaN is null in JSON
     doc = json.loads((tmp_path / "r.json").read_text())
     assert doc["format"] == "gsdit-eval-repair" and doc["command"].startswith("gsdit eval novel-view")
     md = (tmp_path / "r.md").read_text()
@@ -236,6 +236,6 @@ def test_baseline_protocol_on_a_held_out_scene():
         )
         assert t["pooled"]["psnr_covered"] == g["pooled"]["psnr_covered"]
         assert t["pooled"]["psnr_hole"] > g["pooled"]["psnr_hole"]
-        assert g["per_frame"][-1]["psnr_all"] == pytest.approx(g["last_frame"]["psnr_all"])
+        assert g["per_frame"]["psnr_all"][-1] == pytest.approx(g["last_frame"]["psnr_all"])
         assert run["hole_fraction"] > 0.05
     assert rep.sheet is not None and rep.sheet.dtype == np.uint8

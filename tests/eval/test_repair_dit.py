@@ -39,6 +39,7 @@ def test_cli_writes_one_report_with_all_three_methods(tmp_path, tiny_dit, capsys
     p = doc["protocol"]
     assert (p["frames"], p["size"], p["native_size"]) == (F, [H, W], True)
     assert p["sampling"]["steps"] == 1 and len(doc["runs"]) == 2
+    assert f"--dit {tiny_dit} --videos 1 --size {H}x{W} --frames {F} --directions left,up" in doc["command"]
     assert set(doc["acceptance"]["pass"]) == {
         "psnr_all",
         "psnr_hole",
@@ -81,7 +82,7 @@ def test_generated_scores_match_an_independent_generation(tiny_dit):
     assert run_["generator_seed"] == 2 and run_["prompt"] == _synth_caption(scene)
     scores = run_["methods"]["generated"]
     for t in range(F):
-        assert scores["per_frame"][t]["psnr_all"] == pytest.approx(
+        assert scores["per_frame"]["psnr_all"][t] == pytest.approx(
             psnr(gen[t] / 255.0, truth[t] / 255.0), rel=1e-5
         )
     covered = render_field(from_depth(src.rgb, src.depth, K), traj).alpha[-1] >= 0.5

@@ -74,6 +74,7 @@ def test_repair_videos_and_data(tmp_path, capsys):
         (["--device", "cuda:7"], ("--device",)),
         (["--frames", "12"], ("--frames", "8k+1")),
         (["--size", "40x48"], ("--size",)),
+        (["--references", "0,12"], ("--references",)),  # frame 12 of the native 9
     ],
 )
 def test_repair_sampling_options_before_loading(tmp_path, capsys, argv, needles):
