@@ -46,13 +46,13 @@ def _fake_dit(root, sample_height: int = 4, sample_width: int = 6, sample_frames
         (["--size", "32x48"], ("--size", "one number")),  # HxW only with --dit
     ],
 )
-def test_repair_options(tmp_path, capsys, argv, needles):
+def test_option_repair_shapes_directions_field(tmp_path, capsys, argv, needles):
     """Shapes, directions, Telea radius, field options, a missing --dit path, repair options without --dit
     (new)."""
     assert_refused([*BASE, *argv], tmp_path, capsys, *needles)
 
 
-def test_repair_videos_and_data(tmp_path, capsys):
+def test_option_repair_videos_and_data(tmp_path, capsys):
     """--videos outside the held-out range; --dit with --data rgbd (new)."""
     assert_refused(
         ["eval", "novel-view", "--dit", "none", *SHAPE, "--videos", "0"], tmp_path, capsys, "--videos"
@@ -77,14 +77,14 @@ def test_repair_videos_and_data(tmp_path, capsys):
         (["--references", "0,12"], ("--references",)),  # frame 12 of the native 9
     ],
 )
-def test_repair_sampling_options_before_loading(tmp_path, capsys, argv, needles):
+def test_option_repair_sampling_before_loading(tmp_path, capsys, argv, needles):
     """Sampling and model options, and explicit shapes, refused before the (unloadable) DiT is loaded
     (new)."""
     dit = _fake_dit(tmp_path)
     assert_refused([*BASE, "--dit", dit, *argv], tmp_path, capsys, *needles)
 
 
-def test_repair_native_shape_refused_before_loading(tmp_path, capsys):
+def test_option_repair_native_shape_before_loading(tmp_path, capsys):
     """A checkpoint whose native size is no multiple of 16 (latent 3 × 6 → 24 × 48), or whose frame count
     is not 8k+1, is refused naming the option that overrides it (new)."""
     dit = _fake_dit(tmp_path, sample_height=3)
@@ -93,7 +93,7 @@ def test_repair_native_shape_refused_before_loading(tmp_path, capsys):
     assert_refused([*BASE, "--dit", dit2], tmp_path, capsys, "--frames", "native")
 
 
-def test_repair_outputs_refused_before_work(tmp_path, capsys):
+def test_output_repair_files_before_work(tmp_path, capsys):
     """--json whose markdown (NAME.md) would be the JSON itself; --json below a file; a --plot suffix that
     cannot be written (new)."""
     run = [*BASE, "--dit", "none", *SHAPE]
