@@ -17,6 +17,7 @@ from rich.markup import escape
 
 from gsdit.cli.dit import dit_app
 from gsdit.cli.eval import eval_app
+from gsdit.cli.prepare import prepare_cmd
 from gsdit.cli.render import demo_cmd, depth_cmd, generate_cmd, render_cmd
 from gsdit.cli.synth import synth_app
 from gsdit.cli.track import track_cmd
@@ -44,6 +45,7 @@ app.command("generate")(generate_cmd)
 app.command("track")(track_cmd)
 app.command("depth")(depth_cmd)
 app.command("view")(view_cmd)
+app.command("prepare")(prepare_cmd)
 app.add_typer(trajectory_app, name="trajectory")
 app.add_typer(train_app, name="train")
 app.add_typer(dit_app, name="dit")
