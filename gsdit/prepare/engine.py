@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import io
 import json
+import logging
 import math
 import warnings
 
@@ -44,7 +45,9 @@ from gsdit.prepare.stages import (
     write,
 )
 
-__all__ = ["pack", "unpack", "build_dataset", "pool_size"]
+__all__ = ["pack", "unpack", "build_dataset", "pool_size", "actor_cpu_requests"]
+
+log = logging.getLogger(__name__)
 
 
 # ---------------------------------------------------------------------------------------------- rows
@@ -224,7 +227,27 @@ def _task_step(ds, fn, r: StageResources, **fn_kwargs):
     return _with_retries(ds.map, fn, {"max_retries": 2}, **kwargs)
 
 
-def _actor_step(ds, cls, r: StageResources, cfg: PrepareConfig, cluster: dict, clips: int):
+def actor_cpu_requests(res: dict[str, StageResources], stages: list[str], cluster: dict[str, float]) -> float:
+    """The logical CPUs each model actor asks Ray for: its ``cpus``, unless the first actor of every pool
+    (Ray Data starts them up front and they hold their CPUs for the whole run) would leave fewer CPUs than
+    the largest task needs: then the free CPUs shared among them, possibly 0 (the actors still run torch on
+    ``cpus`` threads; only Ray's accounting changes). Without that, a small CPU-only cluster would stall
+    with its CPUs held by idle actors and no CPU left to decode."""
+    held = sum(res[s].cpus for s in stages)
+    task = max(res[s].cpus for s in ("decode", "render", "write"))
+    if cluster["CPU"] - held >= task:
+        return -1.0  # no cap
+    share = max(0.0, (cluster["CPU"] - task) / len(stages))
+    log.info(
+        "the %g CPUs would all be held by the model actors (%g): each asks Ray for %.2f CPUs instead",
+        cluster["CPU"],
+        held,
+        share,
+    )
+    return share
+
+
+def _actor_step(ds, cls, r: StageResources, cfg: PrepareConfig, cluster: dict, clips: int, cap: float):
     import ray.data
 
     gpus = float(r.gpus)
@@ -237,7 +260,7 @@ def _actor_step(ds, cls, r: StageResources, cfg: PrepareConfig, cluster: dict, c
             "device": "cuda" if gpus > 0 else "cpu",
             "threads": r.threads(),
         },
-        "num_cpus": r.cpus,
+        "num_cpus": r.cpus if cap < 0 else min(r.cpus, cap),
     }
     if gpus > 0:
         kwargs["num_gpus"] = gpus
@@ -269,10 +292,11 @@ def build_dataset(
         for it in todo
     ]
     ds = ray.data.from_items(rows, override_num_blocks=len(rows))
+    cap = actor_cpu_requests(res, ["depth", "track"] if depth_model else ["track"], cluster)
     ds = _task_step(ds, decode_step, res["decode"], cfg=cfg)
     if depth_model:
-        ds = _actor_step(ds, DepthStep, res["depth"], cfg, cluster, len(todo))
-    ds = _actor_step(ds, TrackStep, res["track"], cfg, cluster, len(todo))
+        ds = _actor_step(ds, DepthStep, res["depth"], cfg, cluster, len(todo), cap)
+    ds = _actor_step(ds, TrackStep, res["track"], cfg, cluster, len(todo), cap)
     ds = _task_step(ds, render_step, res["render"], cfg=cfg)
     ds = _task_step(ds, write_step, res["write"], cfg=cfg, out=str(out), key=key)
     return ds

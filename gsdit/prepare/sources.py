@@ -296,8 +296,11 @@ def _from_shards(shards: list[Path]) -> list[dict]:
                             "inputs": _stamp([shard], stamp + caption),
                         }
                     )
+        except tarfile.ReadError:
+            raise InputError(f"cannot read shard {shard}: not a (readable) tar file") from None
         except (tarfile.TarError, OSError, EOFError) as e:
-            raise InputError(f"cannot read shard {shard}: {getattr(e, 'strerror', None) or e}") from None
+            reason = getattr(e, "strerror", None) or (str(e).splitlines()[0] if str(e) else type(e).__name__)
+            raise InputError(f"cannot read shard {shard}: {reason}") from None
     return items
 
 

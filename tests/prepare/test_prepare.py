@@ -178,3 +178,42 @@ def test_prepare_seven_clips_like_the_local_path(ray_local, tmp_path, capsys):
     code, _, err = run(argv, capsys)
     assert code == 1 and "nothing to do: 5 of 7 clips done before, 2 failed before" in err, err
     assert snapshot(out) == tree
+
+
+def test_prepare_depth_model_actor_like_the_local_path(ray_local, tmp_path, capsys):
+    """Clips without depth files get depth from the depth model's actor pool (batched, 2 clips a call):
+    the pairs equal run_local's with the same model; the done records say where depth came from."""
+    from prepare_corpus import tiny_depth_model
+
+    from gsdit.depth import DepthModel
+
+    model_dir = tiny_depth_model(tmp_path / "tiny-da")
+    src, out, ref = tmp_path / "src", tmp_path / "out", tmp_path / "local"
+    for i in range(2):
+        synthetic_clip(src / f"nodepth{i}", 600 + i)
+        (src / f"nodepth{i}" / "depth.npy").unlink()
+    argv = [
+        "prepare",
+        src,
+        "--out",
+        out,
+        *ARGS,
+        "--crf",
+        "0",
+        "--depth-model",
+        model_dir,
+        "--stage",
+        "depth:batch=2",
+    ]
+    code, _, err = run(argv, capsys)
+    assert code == 0, err
+    cfg = PrepareConfig(frames=FRAMES, size=(H, W), crf=0, depth_model=str(model_dir))
+    model = DepthModel.from_pretrained(model_dir)
+    for item in discover(src):
+        run_local(item, cfg, ref, depth_model=model)
+        assert json.loads((out / ".prepare" / "done" / f"{item['name']}.json").read_text())[
+            "depth_from"
+        ] == str(model_dir)
+        for f in ("video.mp4", "guidance.mp4"):
+            a, b = read_video(out / item["name"] / f)[0], read_video(ref / item["name"] / f)[0]
+            assert np.abs(a.astype(np.float64) - b.astype(np.float64)).max() <= 1e-6
