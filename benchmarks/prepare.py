@@ -5,8 +5,10 @@
 
 One run builds a synthetic corpus (``--clips`` clips of :func:`gsdit.synth.make_scene`, ``--frames`` frames
 at ``--size``, with their exact depth as depth files) and prepares it once per CPU count (``--cpus``, default
-1 and 2), each time into a fresh folder with a fresh embedded Ray of that many CPUs (``ray.init(num_cpus=N)``:
-N CPU workers; the stages keep their default resources, one CPU per task or actor). Reported per run:
+1 and 2), each time into a fresh folder with a fresh embedded Ray of that many CPUs (``ray.init(num_cpus=N)``,
+its processes pinned to N cores with ``sched_setaffinity``: N CPU workers on N cores). The stages keep
+their default resources, one CPU per task or actor: D3D-PT, the slow stage, gets a pool of N actors.
+Reported per run:
 
 - ``pipeline_s``: from building the Ray Dataset to the last result (worker start-up and imports included);
   ``clips_per_s`` = clips / pipeline_s;
@@ -79,15 +81,21 @@ def run_once(src: Path, out: Path, cpus: int, frames: int, size: tuple[int, int]
 
     from gsdit.prepare import PrepareConfig, prepare
 
+    allowed = sorted(os.sched_getaffinity(0))
+    if cpus > len(allowed):
+        raise SystemExit(f"--cpus {cpus}: this process may use {len(allowed)} cores")
+    os.sched_setaffinity(0, allowed[:cpus])  # Ray's processes inherit it: N workers on N cores
     t0 = time.perf_counter()
-    ray.init(address="local", num_cpus=cpus, include_dashboard=False, log_to_driver=False)
-    ray_start = time.perf_counter() - t0
     try:
-        result = prepare(
-            src, out, PrepareConfig(frames=frames, size=size), progress=False, say=lambda m: None
-        )
+        ray.init(address="local", num_cpus=cpus, include_dashboard=False, log_to_driver=False)
+        ray_start = time.perf_counter() - t0
+        try:
+            cfg = PrepareConfig(frames=frames, size=size)
+            result = prepare(src, out, cfg, progress=False, say=lambda m: None)
+        finally:
+            ray.shutdown()
     finally:
-        ray.shutdown()
+        os.sched_setaffinity(0, allowed)
     s = result.summary
     finished = sorted(
         json.loads(p.read_text())["finished"] for p in (out / ".prepare" / "done").glob("*.json")
@@ -95,6 +103,7 @@ def run_once(src: Path, out: Path, cpus: int, frames: int, size: tuple[int, int]
     span = finished[-1] - finished[0] if len(finished) > 1 else float("nan")
     return {
         "cpus": cpus,
+        "cores": allowed[:cpus],
         "clips": s["total"],
         "done": s["done"],
         "failed": s["failed"],

@@ -195,8 +195,8 @@ class TrackStep(_ModelStep):
 
 # ---------------------------------------------------------------------------------------------- build
 def pool_size(r: StageResources, cluster: dict[str, float], clips: int) -> int:
-    """Actors of a model stage: ``workers``, else as many as the cluster's GPUs (or CPUs) hold, and no more
-    than there are batches of clips."""
+    """Actors of a model stage (a fixed pool): ``workers``, else as many as the cluster's GPUs (or CPUs)
+    hold, and no more than there are batches of clips."""
     if r.workers is not None:
         n = r.workers
     elif float(r.gpus) > 0:
@@ -227,34 +227,33 @@ def _task_step(ds, fn, r: StageResources, **fn_kwargs):
     return _with_retries(ds.map, fn, {"max_retries": 2}, **kwargs)
 
 
-def actor_cpu_requests(res: dict[str, StageResources], stages: list[str], cluster: dict[str, float]) -> float:
-    """The logical CPUs each model actor asks Ray for: its ``cpus``, unless the first actor of every pool
-    (Ray Data starts them up front and they hold their CPUs for the whole run) would leave fewer CPUs than
-    the largest task needs: then the free CPUs shared among them, possibly 0 (the actors still run torch on
-    ``cpus`` threads; only Ray's accounting changes). Without that, a small CPU-only cluster would stall
-    with its CPUs held by idle actors and no CPU left to decode."""
-    held = sum(res[s].cpus for s in stages)
+def actor_cpu_requests(
+    res: dict[str, StageResources], pools: dict[str, int], cluster: dict[str, float]
+) -> float:
+    """The logical CPUs each model actor asks Ray for: its ``cpus``, unless the pools (fixed size: they hold
+    their CPUs for the whole run) would leave fewer CPUs than the largest task needs; then the free CPUs
+    shared among the actors, possibly 0. The actors still run torch on ``cpus`` threads: only Ray's
+    accounting changes, so that a small CPU-only cluster cannot stall with every CPU held by a model actor
+    and none left to decode. Returns -1 for no cap."""
+    held = sum(res[s].cpus * n for s, n in pools.items())
     task = max(res[s].cpus for s in ("decode", "render", "write"))
     if cluster["CPU"] - held >= task:
-        return -1.0  # no cap
-    share = max(0.0, (cluster["CPU"] - task) / len(stages))
+        return -1.0
+    share = max(0.0, (cluster["CPU"] - task) / sum(pools.values()))
     log.info(
-        "the %g CPUs would all be held by the model actors (%g): each asks Ray for %.2f CPUs instead",
-        cluster["CPU"],
-        held,
-        share,
+        "model actors would hold %g of %g CPUs: each asks Ray for %.2f CPUs", held, cluster["CPU"], share
     )
     return share
 
 
-def _actor_step(ds, cls, r: StageResources, cfg: PrepareConfig, cluster: dict, clips: int, cap: float):
+def _actor_step(ds, cls, r: StageResources, cfg: PrepareConfig, size: int, cap: float):
     import ray.data
 
     gpus = float(r.gpus)
     kwargs = {
         "batch_size": r.batch,
         "batch_format": "pyarrow",
-        "compute": ray.data.ActorPoolStrategy(min_size=1, max_size=pool_size(r, cluster, clips)),
+        "compute": ray.data.ActorPoolStrategy(size=size),
         "fn_constructor_kwargs": {
             "cfg": cfg,
             "device": "cuda" if gpus > 0 else "cpu",
@@ -292,11 +291,14 @@ def build_dataset(
         for it in todo
     ]
     ds = ray.data.from_items(rows, override_num_blocks=len(rows))
-    cap = actor_cpu_requests(res, ["depth", "track"] if depth_model else ["track"], cluster)
+    pools = {
+        s: pool_size(res[s], cluster, len(todo)) for s in (("depth", "track") if depth_model else ("track",))
+    }
+    cap = actor_cpu_requests(res, pools, cluster)
     ds = _task_step(ds, decode_step, res["decode"], cfg=cfg)
     if depth_model:
-        ds = _actor_step(ds, DepthStep, res["depth"], cfg, cluster, len(todo), cap)
-    ds = _actor_step(ds, TrackStep, res["track"], cfg, cluster, len(todo), cap)
+        ds = _actor_step(ds, DepthStep, res["depth"], cfg, pools["depth"], cap)
+    ds = _actor_step(ds, TrackStep, res["track"], cfg, pools["track"], cap)
     ds = _task_step(ds, render_step, res["render"], cfg=cfg)
     ds = _task_step(ds, write_step, res["write"], cfg=cfg, out=str(out), key=key)
     return ds
