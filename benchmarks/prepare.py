@@ -165,10 +165,18 @@ def render(doc: dict, out_dir: Path) -> None:
             f"| {r['cpus']} | {r['pipeline_s']:.1f} | {r['clips_per_s']:.3f} | {eff} | "
             f"{r['steady_clips_per_s'] or float('nan'):.3f} | {steady} | {r['ray_start_s']:.1f} |"
         )
+    effs = [v for k in ("efficiency", "steady_efficiency") for v in doc[k].values() if v is not None]
+    above = any(v > 1.02 for v in effs)
     lines += [
         "",
         "Efficiency at N workers: throughput(N) / (N · throughput(1)). Steady: (clips − 1) / the time "
-        "between the first and the last done record (start-up excluded).",
+        "between the first and the last done record (start-up excluded)."
+        + (
+            " An efficiency above 1 is no real superlinear scaling: the runs met different loads from the "
+            "other jobs on these cores, and with 1 CPU the D3D-PT actor and the tasks share one core."
+            if above
+            else ""
+        ),
         "",
         "Seconds per clip in each stage (one worker's time; summed over the clips / clips):",
         "",

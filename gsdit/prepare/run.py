@@ -170,7 +170,8 @@ def prepare(
         import ray.data
 
         cluster = cluster_resources()
-        ctx = ray.data.DataContext.get_current()
+        ctx = ray.data.DataContext.get_current()  # set for this job, put back afterwards (library users)
+        saved = (ctx.max_errored_blocks, ctx.enable_progress_bars, ctx.execution_options.preserve_order)
         ctx.max_errored_blocks = len(plan.todo)  # a crashed task loses its clip, not the job
         ctx.enable_progress_bars = progress
         ctx.execution_options.preserve_order = False
@@ -203,6 +204,7 @@ def prepare(
             reason = "its Ray task failed (worker crashed or was killed; see the Ray logs)"
             write_failure(out, by_name[name], "ray", reason, key)
         pipe = time.perf_counter() - t_pipe
+        ctx.max_errored_blocks, ctx.enable_progress_bars, ctx.execution_options.preserve_order = saved
     finally:
         if started:
             ray.shutdown()

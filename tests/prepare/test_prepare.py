@@ -182,10 +182,13 @@ def test_prepare_seven_clips_like_the_local_path(ray_local, tmp_path, capsys):
 
 def test_prepare_depth_model_actor_like_the_local_path(ray_local, tmp_path, capsys):
     """Clips without depth files get depth from the depth model's actor pool (batched, 2 clips a call):
-    the pairs equal run_local's with the same model; the done records say where depth came from."""
+    the pairs equal run_local's with the same model; the done records say where depth came from; --cache
+    then encodes the pairs (tiny random VAE and T5) into a latent cache."""
     from prepare_corpus import tiny_depth_model
 
     from gsdit.depth import DepthModel
+    from gsdit.dit.data import read_manifest
+    from gsdit.dit.tiny import TinySpec, save_tiny_base
 
     model_dir = tiny_depth_model(tmp_path / "tiny-da")
     src, out, ref = tmp_path / "src", tmp_path / "out", tmp_path / "local"
@@ -204,9 +207,17 @@ def test_prepare_depth_model_actor_like_the_local_path(ray_local, tmp_path, caps
         model_dir,
         "--stage",
         "depth:batch=2",
+        "--cache",
+        tmp_path / "cache",
+        "--cache-model",
+        save_tiny_base(tmp_path / "tiny-base", TinySpec(num_layers=1)),
     ]
     code, _, err = run(argv, capsys)
     assert code == 0, err
+    manifest = read_manifest(tmp_path / "cache")
+    assert [s["name"] for s in manifest["samples"]] == ["nodepth0", "nodepth1"] and manifest[
+        "latent_frames"
+    ] == 3
     cfg = PrepareConfig(frames=FRAMES, size=(H, W), crf=0, depth_model=str(model_dir))
     model = DepthModel.from_pretrained(model_dir)
     for item in discover(src):

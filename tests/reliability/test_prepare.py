@@ -149,3 +149,9 @@ def test_options_depth_model_missing(tmp_path, capsys):
     (src / "a" / "depth.npy").unlink()
     argv = _prepare(src, tmp_path / "out", "--depth-model", str(tmp_path / "no-model"))
     assert_refused(argv, tmp_path, capsys, "--depth-model", "1 clip(s) have no depth file")
+
+
+def test_options_cache_without_model(tmp_path, capsys):
+    """--cache without --cache-model (the encoders): refused before the pairs are made (new)."""
+    argv = _prepare(_clip(tmp_path / "src"), tmp_path / "out", "--cache", str(tmp_path / "cache"))
+    assert_refused(argv, tmp_path, capsys, "--cache-model")
