@@ -13,9 +13,6 @@ from gsdit.utils.progress import console, err_console
 
 __all__ = ["prepare_cmd"]
 
-EXIT_CODES = "Exit codes: 0 every clip has its pair; 1 some clips failed (OUT/failures.jsonl); 2 bad input."
-
-
 def _size(text: str) -> tuple[int, int] | None:
     from gsdit.pipeline.sizes import parse_size
 

@@ -162,7 +162,7 @@ def local_input(item: dict, role: str) -> Iterator[Path | None]:
         yield Path(value)
         return
     with tempfile.TemporaryDirectory(prefix="gsdit-prepare-") as d:
-        path = Path(d) / f"{role}{Path(value).suffix}"
+        path = Path(d) / Path(value).name  # the member's own name: errors name it
         try:
             path.write_bytes(_read_member(item, role))
         except OSError as e:
