@@ -6,10 +6,10 @@ from pathlib import Path
 
 import typer
 
+from gsdit.cli.options import grouped
+from gsdit.dit.pair_options import PairOptions, check_pair_options
 from gsdit.errors import InputError
 from gsdit.io.outputs import check_writable_dir
-from gsdit.pipeline.options import Backend, FieldFrom
-from gsdit.pipeline.sizes import parse_size
 from gsdit.utils.progress import console, make_progress
 
 __all__ = ["dit_app"]
@@ -51,50 +51,48 @@ def dit_prepare_cmd(
 
 
 @dit_app.command("pairs")
+@grouped
 def dit_pairs_cmd(
+    pairs: PairOptions,
     out: Path = typer.Option(
-        ..., help="Folder of training pairs to write (NAME/video.mp4, guidance.mp4, caption.txt)."
+        ...,
+        help="Folder of training pairs to write (NAME/video.mp4, guidance.mp4, caption.txt, coverage.npz).",
     ),
     synth: int = typer.Option(0, help="Number of synthetic pairs (exact tracks; training seeds only)."),
     clips: Path | None = typer.Option(
-        None, help="Folder of NAME/video.mp4 + NAME/depth.npz [+ caption.txt]."
+        None,
+        help="Folder of NAME/video.mp4 (or NAME/frames/) [+ depth.npz|npy, tracks.npz, caption.txt].",
     ),
-    field_from: FieldFrom = typer.Option(
-        FieldFrom.tracks, help="Synthetic pairs: exact tracks or depth lifting."
-    ),
-    frames: int = typer.Option(49, help="Frames per pair (8k+1)."),
-    size: str = typer.Option("320x512", help="HEIGHTxWIDTH."),
-    backend: Backend = typer.Option(Backend.auto, help="Rasterizer backend."),
 ) -> None:
-    """Render pseudo 4D Gaussian fields of training clips with their own cameras: GS-DiT's training pairs."""
-    from gsdit.dit.pairs import build_clip_pairs, build_synth_pairs, check_pairs_options  # torch-heavy
+    """Render the pseudo 4D Gaussian field of each clip's frame 0 along the clip's own cameras, so content
+    unseen in frame 0 is a hole: GS-DiT's training pairs (guidance with holes, the video as target)."""
+    from gsdit.dit.pairs import build_clip_pairs, build_synth_pairs, plan_clip_pairs  # torch-heavy
 
     if synth <= 0 and clips is None:
         raise InputError("pass --synth N and/or --clips DIR")
-    h, w = parse_size(size)
-    check_pairs_options(frames, (h, w))
+    check_pair_options(pairs)
+    if synth > 0 and pairs.hw is None:
+        raise InputError("--synth needs --size HEIGHTxWIDTH")
     check_writable_dir(out, "--out")
+    # Every clip, depth file, existing pair, the depth model and the tracker weights: before any pair.
+    plan = plan_clip_pairs(clips, out, pairs) if clips is not None else None
     with make_progress() as progress:
         if synth > 0:
             task = progress.add_task("synthetic pairs", total=synth)
+            h, w = pairs.hw
             build_synth_pairs(
                 out,
                 synth,
-                frames,
+                pairs.frames,
                 h,
                 w,
-                field_from.value,
-                backend=backend.value,
+                pairs.field_from.value,
+                backend=pairs.backend.value,
                 on_pair=lambda i: progress.update(task, completed=i + 1),
             )
-        if clips is not None:
-            task = progress.add_task("clip pairs", total=None)
+        if plan is not None:
+            task = progress.add_task("clip pairs", total=len(plan.todo) + len(plan.done))
             build_clip_pairs(
-                clips,
-                out,
-                frames,
-                (h, w),
-                backend=backend.value,
-                on_pair=lambda i: progress.update(task, completed=i + 1),
+                clips, out, pairs, plan=plan, on_pair=lambda i: progress.update(task, completed=i + 1)
             )
     console.print(f"dit pairs: written to {out}/ (next: gsdit dit prepare --pairs {out} ...)")

@@ -1,69 +1,386 @@
 """Training pairs for GS-DiT: (video, guidance, caption) by rendering pseudo 4D Gaussian fields.
 
-GS-DiT learns to turn the render of a pseudo 4D Gaussian field into the real video. The paper builds the
-field of each training clip from dense 3D tracks of its first frame and renders it with the clip's own
-cameras: the guidance then shows the first frame's content carried along the tracks, with holes where
-new content appears and the artefacts of splatting — what novel views show at inference.
+GS-DiT learns to turn the render of a pseudo 4D Gaussian field into the real video. As in the paper
+(§3.3), the field of a training clip is built from the dense 3D tracks of its **first frame** and rendered
+along the clip's own cameras (the identity relative trajectory, ``static``): the guidance shows frame 0's
+content carried along its tracks, with **holes** (black, coverage α < 0.5) where content that frame 0
+does not see enters — the background a moving object uncovers, what the camera pans onto — and the
+artefacts of splatting, as novel views show at inference.
 
-Two sources write the layout of :mod:`gsdit.dit.data` (``NAME/video.mp4``, ``NAME/guidance.mp4``,
-``NAME/caption.txt``):
+Inputs of :func:`build_clip_pairs` (``gsdit dit pairs --clips CLIPS``)::
 
-- :func:`build_synth_pairs`: procedural scenes (:mod:`gsdit.synth`) with their *exact* dense tracks from
-  frame 0 (``field_from="tracks"``, the paper's recipe with perfect tracks) or per-frame depth lifting
-  (``"depth"``). Scene seeds come from the training range (:data:`DIT_PAIRS_BASE_SEED` + i), never from
-  the held-out evaluation seeds.
-- :func:`build_clip_pairs`: the user's clips ``CLIPS/NAME/video.mp4`` + ``depth.npz``/``depth.npy``
-  (+ ``caption.txt``), fields from per-frame depth lifting of the given depth (``field.from_depth``); no
-  tracker runs here, so these guidance videos show each frame's own content, not frame 0's carried along
-  tracks.
+    CLIPS/NAME/video.mp4 | NAME/frames/   the clip: its first --frames frames, resized and cropped to --size
+    CLIPS/NAME/depth.npz | depth.npy      metric depth [T,H,W] (optional: else --depth MODEL, by default
+                                          gsdit.depth.DEFAULT_DEPTH_MODEL; holes completed unless
+                                          --no-complete-depth, as gsdit render does)
+    CLIPS/NAME/tracks.npz                 optional: frame 0's dense tracks of the clip as loaded (the
+                                          tracks.npz of `gsdit track` with the same --frames and --size),
+                                          used instead of running --tracker
+    CLIPS/NAME/caption.txt                optional: the prompt
 
-Rendering with the clip's own cameras is the identity relative trajectory (``static``). Both check the frame
-count (8k+1) and size (positive multiples of 16) that training accepts before writing anything.
+Output, per pair (synthetic and clip pairs alike; :mod:`gsdit.dit.data` reads the first three)::
+
+    PAIRS/NAME/video.mp4      the clip as loaded (the target), H.264 crf 12
+    PAIRS/NAME/guidance.mp4   the field rendered along the clip's own cameras, holes black; same frames/size
+    PAIRS/NAME/caption.txt    the prompt (may be empty)
+    PAIRS/NAME/coverage.npz   alpha [T,H,W] uint8 = ⌊255·α + ½⌋ of the render's coverage α (lossless, unlike
+                              the mp4): hole ⇔ alpha < 128 ⇔ α < 0.5 (gsdit.dit.pair_files.read_coverage)
+    PAIRS/NAME/pair.json      the record: format "gsdit-dit-pair", frames/size/fps/K, field (source,
+                              references, tracks, Gaussians), depth (source, completed and missing
+                              fractions), hole_fraction per frame, and the options it was made with
+
+The field of a clip (:class:`~gsdit.dit.pair_options.PairOptions`): by default frame 0's tracks from the
+shipped D3D-PT (``--tracker``), built by the same pipeline code as ``gsdit render --references 1``
+(:func:`gsdit.pipeline.references.build_multi_reference`); ``NAME/tracks.npz`` instead when present;
+``--references auto|N|i,j,k`` a multi-reference field (fewer holes); ``--field-from depth`` per-frame depth
+lifting (the guidance is the video itself, no holes: the former behaviour, for ablations). The appendix
+baselines Inpainting-A/-B need no render: ``gsdit dit prepare --guidance-source inpaint-a|inpaint-b``
+builds them from ``video.mp4``.
+
+Every option, clip, depth file and existing pair folder is checked before the first pair is written
+(:func:`plan_clip_pairs`), and a pair folder appears whole or not at all. A finished pair whose
+``pair.json`` records the same options is kept (runs resume); one made otherwise is refused.
+:func:`build_clip_pair` does one clip (a folder or :class:`ClipArrays`) for a distributed job; equal inputs
+give byte-identical files (same software, same thread count).
+
+:func:`build_synth_pairs`: procedural scenes (:mod:`gsdit.synth`) with their *exact* dense tracks from
+frame 0 (``field_from="tracks"``) or per-frame depth lifting (``"depth"``), seeds from the training range
+(:data:`DIT_PAIRS_BASE_SEED` + i), never the held-out evaluation seeds.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from enum import Enum
 from pathlib import Path
 
 import numpy as np
 
-from gsdit.camera import make_trajectory
 from gsdit.core.seeds import DIT_PAIRS_BASE_SEED, check_train_seeds
-from gsdit.depth import load_depth
-from gsdit.dit.checks import check_frames, check_size
+from gsdit.core.tracks import Tracks
+from gsdit.depth import DepthModel, is_model_source, load_default_depth_model
+from gsdit.dit.checks import check_size
+from gsdit.dit.pair_files import hole_fractions, render_pair_guidance, write_pair
+from gsdit.dit.pair_options import PAIR_FORMAT, PairOptions, check_pair_options, check_pairs_options
+from gsdit.dit.pair_options import pair_field_options as _field_options
 from gsdit.errors import InputError
-from gsdit.field import from_depth, from_tracks, render_field
-from gsdit.io.atomic import atomic_dir
-from gsdit.io.video import load_clip, write_video
+from gsdit.field import from_depth, from_tracks
+from gsdit.io.clip import Clip
+from gsdit.io.tracks import load_tracks
+from gsdit.pipeline.field import build_field, track_field
+from gsdit.pipeline.options import ClipOptions, DepthOptions, FieldFrom
+from gsdit.pipeline.references import build_multi_reference, check_reference_clip
+from gsdit.pipeline.reshoot import depth_summary
+from gsdit.pipeline.source import brings_own_depth, load_source, with_depth
 from gsdit.synth import make_scene, render_scene
 from gsdit.synth.groundtruth import dense_tracks
+from gsdit.utils.names import safe_name
 
-__all__ = ["check_pairs_options", "build_synth_pairs", "build_clip_pairs", "render_pair_guidance"]
+__all__ = [
+    "PairOptions",
+    "ClipArrays",
+    "ClipPlan",
+    "check_pairs_options",
+    "build_synth_pairs",
+    "build_clip_pair",
+    "plan_clip_pairs",
+    "build_clip_pairs",
+    "load_pair_depth_model",
+]
 
 log = logging.getLogger(__name__)
 
 
-def check_pairs_options(frames: int, size: tuple[int, int] | None) -> None:
-    """What training will accept, before a pair is rendered: 8k+1 ``frames``, ``size`` (H, W) positive
-    multiples of 16 (None: each clip's own size, checked when it is read)."""
-    check_frames(frames, "--frames")
-    if size is not None:
-        check_size(size[0], size[1], "--size")
+@dataclass(frozen=True)
+class ClipArrays:
+    """A clip given as arrays instead of a folder (what a distributed preparation job holds)."""
+
+    name: str  # the pair folder's name
+    frames: np.ndarray  # [T, H, W, 3] uint8 (the first PairOptions.frames are used)
+    K: np.ndarray  # [3, 3] intrinsics
+    fps: float = 24.0
+    depth: np.ndarray | None = None  # [T, H, W] metres (0 / non-finite: none); None: the depth model
+    tracks: Tracks | None = None  # frame 0's dense tracks; None: run PairOptions.tracker
+    caption: str = ""
 
 
-def render_pair_guidance(field, num_frames: int, backend: str = "auto") -> np.ndarray:  # [T, H, W, 3] uint8
-    """The field rendered with the clip's own cameras (identity offsets)."""
-    traj = make_trajectory("static", num_frames, field.K, field.image_size[1], field.image_size[0])
-    return render_field(field, traj, backend=backend).rgb_uint8()
+@dataclass(frozen=True)
+class _Loaded:
+    clip: Clip
+    caption: str
+    tracks: Tracks | None
+    tracks_from: str | None  # "tracks.npz" / "given"
+    depth_from: str | None  # the depth file's name / "given" / None (none yet)
 
 
-def _write_pair(out_dir: Path, name: str, video: np.ndarray, guidance: np.ndarray, caption: str, fps: float):
-    with atomic_dir(out_dir / name) as tmp:
-        write_video(tmp / "video.mp4", video, fps, crf=12)
-        write_video(tmp / "guidance.mp4", guidance, fps, crf=12)
-        (tmp / "caption.txt").write_text(caption + "\n")
+@dataclass
+class ClipPlan:
+    """What :func:`plan_clip_pairs` checked: the clip folders to build, those already built, the model."""
+
+    clips_dir: Path
+    out_dir: Path
+    options: PairOptions
+    todo: list[str] = field(default_factory=list)
+    done: list[str] = field(default_factory=list)
+    depth_model: DepthModel | None = None
+
+
+def _options_record(opts: PairOptions) -> dict:
+    return {k: (v.value if isinstance(v, Enum) else v) for k, v in asdict(opts).items()}
+
+
+def _first(*paths: Path) -> Path | None:
+    return next((p for p in paths if p.exists()), None)
+
+
+def _check_shape(clip: Clip, opts: PairOptions, where: str) -> Clip:
+    if clip.num_frames < opts.frames:
+        raise InputError(f"{where}: has {clip.num_frames} frames, GS-DiT pairs need {opts.frames} (--frames)")
+    clip = clip if clip.num_frames == opts.frames else _first_frames(clip, opts.frames)
+    hw = opts.hw
+    if hw is None:
+        check_size(clip.height, clip.width, f"{where}: frame size (pass --size)")
+    elif (clip.height, clip.width) != hw:
+        raise InputError(f"{where}: frames are {clip.height}x{clip.width}, --size asks for {hw[0]}x{hw[1]}")
+    return clip
+
+
+def _first_frames(clip: Clip, n: int) -> Clip:
+    depth = None if clip.depth is None else clip.depth[:n]
+    return clip.with_(frames=clip.frames[:n], depth=depth, depth_completed=None, c2w=None, masks=None)
+
+
+def _load_folder(src: Path, opts: PairOptions, model: DepthModel | None) -> _Loaded:
+    video = _first(src / "video.mp4", src / "frames")
+    if video is None:
+        raise InputError(f"clip {src}: needs video.mp4 (or a frames/ folder)")
+    depth_file = _first(src / "depth.npz", src / "depth.npy")
+    clip_opts = ClipOptions(video=video, frames=opts.frames, size=opts.size)
+    clip = _check_shape(load_source(clip_opts), opts, f"clip {src.name}")
+    depth_opts = DepthOptions(
+        depth=None if depth_file is None else str(depth_file),
+        median_depth=opts.median_depth,
+        complete_depth=opts.complete_depth,
+    )
+    clip = with_depth(clip, depth_opts, progress=False, model=model)
+    depth_from = depth_file.name if depth_file else ("rgbd" if brings_own_depth(clip_opts) else None)
+    tracks_file, tracks = src / "tracks.npz", None
+    if tracks_file.exists() and _uses_given_tracks(opts):
+        tracks = _check_tracks(load_tracks(tracks_file), clip, "tracks.npz")
+    caption = (src / "caption.txt").read_text().strip() if (src / "caption.txt").exists() else ""
+    return _Loaded(clip, caption, tracks, "tracks.npz" if tracks else None, depth_from)
+
+
+def _load_arrays(a: ClipArrays, opts: PairOptions, model: DepthModel | None) -> _Loaded:
+    where = f"clip {a.name}"
+    frames = np.asarray(a.frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise InputError(f"{where}: frames must be uint8 [T,H,W,3], got {frames.dtype} {frames.shape}")
+    if a.depth is not None and np.shape(a.depth) != frames.shape[:3]:
+        raise InputError(f"{where}: depth is {np.shape(a.depth)}, the frames are {frames.shape[:3]}")
+    clip = Clip(frames=frames, fps=a.fps, K=a.K, depth=a.depth, name=a.name)
+    clip = _check_shape(clip, opts, where)
+    clip = with_depth(
+        clip,
+        DepthOptions(median_depth=opts.median_depth, complete_depth=opts.complete_depth),
+        progress=False,
+        model=model,
+    )
+    tracks = _check_tracks(a.tracks, clip, "the given tracks") if _uses_given_tracks(opts) else None
+    depth_from = "given" if a.depth is not None else None
+    return _Loaded(clip, a.caption, tracks, "given" if tracks is not None else None, depth_from)
+
+
+def _check_tracks(tracks: Tracks | None, clip: Clip, what: str) -> Tracks | None:
+    """Given tracks are frame 0's, of the clip as loaded."""
+    if tracks is None:
+        return None
+    if tracks.query_frame != 0:
+        raise InputError(f"{what} tracks frame {tracks.query_frame}; pairs need frame 0's tracks")
+    if tracks.shape != (clip.num_frames, clip.height, clip.width):
+        shape = (clip.num_frames, clip.height, clip.width)
+        raise InputError(f"{what} is {tracks.shape}, the clip as loaded is {shape} (--frames, --size)")
+    return tracks
+
+
+def _uses_given_tracks(opts: PairOptions) -> bool:
+    return opts.field_from is FieldFrom.tracks and opts.references is None
+
+
+def _load(source: Path | ClipArrays, opts: PairOptions, model: DepthModel | None) -> _Loaded:
+    if isinstance(source, ClipArrays):
+        return _load_arrays(source, opts, model)
+    try:
+        return _load_folder(Path(source), opts, model)
+    except InputError as e:
+        msg = str(e)
+        raise InputError(msg if msg.startswith("clip ") else f"clip {Path(source).name}: {msg}") from None
+
+
+def _needs_depth_model(loaded: _Loaded) -> bool:
+    """Without depth no field can be built, except one from given tracks."""
+    return loaded.clip.depth is None and loaded.tracks is None
+
+
+def _needs_tracker(loaded: _Loaded, opts: PairOptions) -> bool:
+    return opts.field_from is FieldFrom.tracks and loaded.tracks is None
+
+
+def load_pair_depth_model(opts: PairOptions) -> DepthModel:
+    """The depth model for clips without depth files: ``opts.depth`` (a model folder or hub id), else
+    :data:`gsdit.depth.DEFAULT_DEPTH_MODEL`; offline without a local copy, one :class:`InputError` line."""
+    if opts.depth is None:
+        return load_default_depth_model(device="cpu")
+    if not is_model_source(opts.depth):
+        raise InputError(
+            f"--depth {opts.depth}: give a depth model (a folder with config.json or a hub id); depth "
+            "files go in each clip folder as NAME/depth.npz or NAME/depth.npy"
+        )
+    return DepthModel.from_pretrained(opts.depth, device="cpu")
+
+
+def _check_tracker(opts: PairOptions) -> None:
+    """The tracker's weights are there (before the first pair is written)."""
+    if opts.tracker == "d3dpt":
+        from gsdit.tracking.predictor import D3DPTPredictor  # noqa: PLC0415 - torch, only when tracking
+
+        D3DPTPredictor.from_pretrained()  # MethodUnavailable (an InputError) without the shipped weights
+
+
+def _finished(pair_dir: Path, opts: PairOptions) -> bool:
+    """True when ``pair_dir`` holds a pair made with ``opts``; an error when it holds anything else."""
+    if not pair_dir.exists():
+        return False
+    rec = None
+    try:
+        rec = json.loads((pair_dir / "pair.json").read_text())
+    except (OSError, ValueError):
+        pass
+    if (
+        isinstance(rec, dict)
+        and rec.get("format") == PAIR_FORMAT
+        and rec.get("options") == _options_record(opts)
+    ):
+        return True
+    raise InputError(
+        f"{pair_dir} exists but was not made with these options (its pair.json differs or is missing): "
+        "write to another --out or remove it"
+    )
+
+
+def build_clip_pair(
+    source: str | Path | ClipArrays,
+    out_dir: str | Path,
+    options: PairOptions | None = None,
+    depth_model: DepthModel | None = None,
+    progress=None,
+) -> dict:
+    """Make the pair of one clip — a folder (layout in the module docstring) or :class:`ClipArrays` — as
+    ``out_dir/NAME`` and return its ``pair.json`` record. Checks everything before writing; a finished pair
+    made with the same options is kept and its record returned. ``depth_model``: a loaded model for clips
+    without depth (else loaded here when needed, :func:`load_pair_depth_model`). Deterministic."""
+    opts = options or PairOptions()
+    check_pair_options(opts)
+    name = source.name if isinstance(source, ClipArrays) else Path(source).name
+    safe_name(name, "clip name")
+    out_dir = Path(out_dir)
+    if _finished(out_dir / name, opts):
+        return json.loads((out_dir / name / "pair.json").read_text())
+    loaded = _load(source, opts, depth_model)
+    if _needs_depth_model(loaded):
+        model = depth_model or load_pair_depth_model(opts)
+        dopts = DepthOptions(median_depth=opts.median_depth, complete_depth=opts.complete_depth)
+        clip = with_depth(loaded.clip, dopts, progress=False, model=model)
+        loaded = _Loaded(clip, loaded.caption, loaded.tracks, loaded.tracks_from, f"model {model.name}")
+    clip = loaded.clip
+    fopts = _field_options(opts)
+    refs: list[int] | None = [0]
+    if opts.field_from is FieldFrom.depth:
+        fld, refs, tracks_from = build_field(clip, fopts), None, None
+    elif loaded.tracks is not None:
+        fld, tracks_from = track_field(clip, loaded.tracks, fopts), loaded.tracks_from
+    else:
+        check_reference_clip(clip, fopts)
+        fld, refs, _ = build_multi_reference(clip, fopts, progress)
+        tracks_from = opts.tracker
+    video = render_pair_guidance(fld, clip.num_frames, opts.backend.value, opts.sizing)
+    record = {
+        "format": PAIR_FORMAT,
+        "version": 1,
+        "name": name,
+        "frames": clip.num_frames,
+        "height": clip.height,
+        "width": clip.width,
+        "fps": clip.fps,
+        "K": clip.K.tolist(),
+        "field": {
+            "source": fld.source,
+            "references": refs,
+            "tracks": tracks_from,
+            "gaussians": fld.num_gaussians,
+        },
+        "depth": dict(source=loaded.depth_from, **(depth_summary(clip) or {})),
+        "hole_fraction": hole_fractions(video.alpha).tolist(),
+        "options": _options_record(opts),
+    }
+    write_pair(out_dir, name, clip.frames, video, loaded.caption, clip.fps, record)
+    return record
+
+
+def _clip_names(clips_dir: Path) -> list[str]:
+    if not clips_dir.is_dir():
+        raise InputError(f"clips folder not found: {clips_dir}")
+    names = sorted(p.name for p in clips_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not names:
+        raise InputError(f"{clips_dir}: no clip folders (NAME/video.mp4 + NAME/depth.npz)")
+    return names
+
+
+def plan_clip_pairs(
+    clips_dir: str | Path, out_dir: str | Path, options: PairOptions | None = None
+) -> ClipPlan:
+    """Check every option, clip folder (frames, size, depth and tracks files) and existing pair folder, and
+    load the depth model and the tracker weights that will be needed; writes nothing."""
+    opts = options or PairOptions()
+    check_pair_options(opts)
+    clips_dir, out_dir = Path(clips_dir), Path(out_dir)
+    plan = ClipPlan(clips_dir, out_dir, opts)
+    need_model = need_tracker = False
+    for name in _clip_names(clips_dir):
+        if _finished(out_dir / name, opts):
+            plan.done.append(name)
+            continue
+        loaded = _load(clips_dir / name, opts, None)  # read and checked now, built later
+        need_model |= _needs_depth_model(loaded)
+        need_tracker |= _needs_tracker(loaded, opts)
+        plan.todo.append(name)
+    if need_model:
+        plan.depth_model = load_pair_depth_model(opts)
+    if need_tracker:
+        _check_tracker(opts)
+    return plan
+
+
+def build_clip_pairs(
+    clips_dir: str | Path,
+    out_dir: str | Path,
+    options: PairOptions | None = None,
+    on_pair: Callable[[int], None] | None = None,
+    plan: ClipPlan | None = None,
+) -> Path:
+    """Pairs of every ``CLIPS/NAME`` folder (module docstring), checked first (:func:`plan_clip_pairs`,
+    or a ``plan`` made by the caller); ``on_pair(i)`` after the i-th clip."""
+    plan = plan or plan_clip_pairs(clips_dir, out_dir, options)
+    names = sorted(plan.done + plan.todo)
+    for i, name in enumerate(names):
+        if name in plan.todo:
+            build_clip_pair(plan.clips_dir / name, plan.out_dir, plan.options, depth_model=plan.depth_model)
+        if on_pair:
+            on_pair(i)
+    return plan.out_dir
 
 
 def _synth_caption(scene) -> str:
@@ -102,56 +419,28 @@ def build_synth_pairs(
         scene = make_scene(seed=base_seed + i, num_frames=frames, height=height, width=width)
         r = render_scene(scene)
         if field_from == "tracks":
-            field = from_tracks(dense_tracks(scene, query_frame=0), r.rgb, K=scene.K)
+            fld = from_tracks(dense_tracks(scene, query_frame=0), r.rgb, K=scene.K)
         else:
-            field = from_depth(r.rgb, r.depth, scene.K)
-        _write_pair(
-            out_dir,
-            name,
-            r.rgb,
-            render_pair_guidance(field, frames, backend),
-            _synth_caption(scene),
-            scene.fps,
-        )
-        if on_pair:
-            on_pair(i)
-    return out_dir
-
-
-def build_clip_pairs(
-    clips_dir: str | Path,
-    out_dir: str | Path,
-    frames: int = 49,
-    size: tuple[int, int] | None = (320, 512),
-    backend: str = "auto",
-    on_pair: Callable[[int], None] | None = None,
-) -> Path:
-    """Pairs from ``CLIPS/NAME/video.mp4`` (or a frame folder ``NAME/frames``) + ``NAME/depth.npz|npy``."""
-    check_pairs_options(frames, size)
-    clips_dir, out_dir = Path(clips_dir), Path(out_dir)
-    if not clips_dir.is_dir():
-        raise InputError(f"clips folder not found: {clips_dir}")
-    names = sorted(p.name for p in clips_dir.iterdir() if p.is_dir())
-    if not names:
-        raise InputError(f"{clips_dir}: no clip folders (NAME/video.mp4 + NAME/depth.npz)")
-    for i, name in enumerate(names):
-        src = clips_dir / name
-        video = next((p for p in (src / "video.mp4", src / "frames") if p.exists()), None)
-        depth = next((p for p in (src / "depth.npz", src / "depth.npy") if p.exists()), None)
-        if video is None or depth is None:
-            raise InputError(f"{src}: needs video.mp4 (or frames/) and depth.npz (or depth.npy)")
-        if not (out_dir / name / "caption.txt").exists():
-            clip = load_clip(video, max_frames=frames, size=size)
-            if clip.num_frames != frames:
-                raise InputError(f"{video}: has {clip.num_frames} frames, GS-DiT pairs need {frames}")
-            if size is None:
-                check_size(clip.height, clip.width, f"{video}: frame size (pass --size)")
-            clip = clip.with_(depth=load_depth(depth, clip, progress=False))
-            field = from_depth(clip.frames, clip.depth, clip.K)
-            caption = (src / "caption.txt").read_text().strip() if (src / "caption.txt").exists() else ""
-            _write_pair(
-                out_dir, name, clip.frames, render_pair_guidance(field, frames, backend), caption, clip.fps
-            )
+            fld = from_depth(r.rgb, r.depth, scene.K)
+        video = render_pair_guidance(fld, frames, backend)
+        record = {
+            "format": PAIR_FORMAT,
+            "version": 1,
+            "name": name,
+            "frames": frames,
+            "height": height,
+            "width": width,
+            "fps": scene.fps,
+            "K": scene.K.tolist(),
+            "field": {"source": fld.source, "references": [0] if field_from == "tracks" else None,
+                      "tracks": "exact" if field_from == "tracks" else None, "gaussians": fld.num_gaussians},
+            "depth": {"source": "exact"},
+            "scene_seed": base_seed + i,
+            "hole_fraction": hole_fractions(video.alpha).tolist(),
+            "options": {"frames": frames, "size": f"{height}x{width}", "field_from": field_from,
+                        "backend": backend},
+        }  # fmt: skip
+        write_pair(out_dir, name, r.rgb, video, _synth_caption(scene), scene.fps, record)
         if on_pair:
             on_pair(i)
     return out_dir

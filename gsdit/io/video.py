@@ -225,11 +225,18 @@ def read_video(
     return v.frames, v.fps
 
 
-def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float, crf: int = 18) -> Path:
+def write_video(
+    path: str | os.PathLike, frames: np.ndarray, fps: float, crf: int = 18, deterministic: bool = False
+) -> Path:
     """Write an H.264 mp4 (libx264, yuv420p) atomically.
 
     ``frames``: [T, H, W, 3] uint8 or float in [0, 1]; or [T, H, W] grey (e.g. bool masks → 0/255), written
     as grey video (the channel replicated). Odd sizes are padded to even by repeating the last row/column.
+
+    ``deterministic=True``: the same frames give the same bytes on every run. x264's default SIMD code did
+    not on an AVX-512 machine (4 different files from 10 encodes of one 17-frame clip, decoded frames up
+    to 13 levels apart; without AVX-512 or in C, 1); this encodes with x264's C code (``asm=0``), about 3×
+    slower (1.1 s for 49 frames of 320×512 on one core).
     """
     import av
 
@@ -255,7 +262,7 @@ def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float, crf: in
             stream = container.add_stream("libx264", rate=rate)
             stream.width, stream.height = W + pw, H + ph
             stream.pix_fmt = "yuv420p"
-            stream.options = {"crf": str(int(crf))}
+            stream.options = {"crf": str(int(crf))} | ({"x264-params": "asm=0"} if deterministic else {})
             for f in frames:
                 yuv = av.VideoFrame.from_ndarray(f, format="rgb24").reformat(
                     format="yuv420p", interpolation=_interp()

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gsdit.core.depth import valid_depth
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.field import (
     PseudoGaussianField,
@@ -26,7 +27,7 @@ from gsdit.pipeline.options import EditOptions, FieldFrom, FieldOptions
 from gsdit.pipeline.references import build_multi_reference, check_reference_options
 from gsdit.pipeline.source import load_edit_mask
 
-__all__ = ["PreparedEdit", "prepare_edit", "check_field_options", "build_field"]
+__all__ = ["PreparedEdit", "prepare_edit", "check_field_options", "track_field", "build_field"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,26 @@ def prepare_edit(clip: Clip, opts: EditOptions) -> PreparedEdit | None:
     return PreparedEdit(edit, load_edit_mask(opts.edit_mask, clip))
 
 
+def track_field(
+    clip: Clip, tracks: Tracks, opts: FieldOptions, what: str = "the tracks"
+) -> PseudoGaussianField:
+    """The track field of ``clip`` from dense ``tracks`` of its query frame (``--field-from tracks``), sized,
+    coloured and with occluded points kept or dropped as ``opts`` says; ``what`` names the tracks in the
+    error when their shape is not the clip's."""
+    if tracks.shape != (clip.num_frames, clip.height, clip.width):
+        raise InputError(
+            f"{what} is {tracks.shape}, the clip is {(clip.num_frames, clip.height, clip.width)}"
+        )
+    return from_tracks(
+        tracks,
+        clip.frames,
+        K=clip.K,
+        scale_px=opts.scale_px,
+        opacity=opts.opacity,
+        keep_occluded=not opts.drop_occluded,
+    )
+
+
 def build_field(
     clip: Clip, opts: FieldOptions, edit: PreparedEdit | None = None, progress=None
 ) -> PseudoGaussianField:
@@ -80,20 +101,8 @@ def build_field(
         return apply_rigid_edit(field, reference_mask(field, mask), edit.edit)
     if opts.field_from is FieldFrom.tracks:
         tr = load_tracks(opts.tracks)
-        if tr.shape != (clip.num_frames, clip.height, clip.width):
-            raise InputError(
-                f"--tracks {opts.tracks.name} is {tr.shape}, the clip is "
-                f"{(clip.num_frames, clip.height, clip.width)}"
-            )
         query = tr.query_frame
-        field = from_tracks(
-            tr,
-            clip.frames,
-            K=clip.K,
-            scale_px=opts.scale_px,
-            opacity=opts.opacity,
-            keep_occluded=not opts.drop_occluded,
-        )
+        field = track_field(clip, tr, opts, f"--tracks {opts.tracks.name}")
     else:
         if clip.depth is None:
             raise InputError("no depth: pass --depth (a file, a PNG folder or a depth model)")

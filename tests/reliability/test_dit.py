@@ -24,7 +24,7 @@ from gsdit.dit.checks import check_generate_options, resolve_dit_source
 from gsdit.dit.config import TrainConfig, load_config
 from gsdit.dit.data import CachedGuidanceDataset, read_manifest
 from gsdit.dit.generate import generate_from_guidance, load_pipeline
-from gsdit.dit.pairs import build_clip_pairs, build_synth_pairs, check_pairs_options
+from gsdit.dit.pairs import PairOptions, build_clip_pairs, build_synth_pairs, check_pairs_options
 from gsdit.dit.train import train_dit
 from gsdit.dit.train_state import checkpoint_problem
 from gsdit.errors import InputError
@@ -404,7 +404,9 @@ def test_pairs_shape_training_refuses_is_refused_first(tmp_path, frames, size, n
     write_video(clips / "video.mp4", np.zeros((9, 32, 32, 3), np.uint8), fps=8)
     np.save(clips / "depth.npy", np.ones((9, 32, 32), np.float32))
     with pytest.raises(InputError, match=needle):
-        build_clip_pairs(tmp_path / "clips", tmp_path / "pairs", frames=frames, size=size)
+        build_clip_pairs(
+            tmp_path / "clips", tmp_path / "pairs", PairOptions(frames=frames, size=f"{size[0]}x{size[1]}")
+        )
     assert not (tmp_path / "pairs").exists()
 
 
@@ -423,7 +425,7 @@ def test_pairs_clip_own_size_checked_before_writing(tmp_path):
     write_video(clips / "video.mp4", np.zeros((9, 24, 40, 3), np.uint8), fps=8)
     np.save(clips / "depth.npy", np.ones((9, 24, 40), np.float32))
     with pytest.raises(InputError, match="--size"):
-        build_clip_pairs(tmp_path / "clips", tmp_path / "pairs", frames=9, size=None)
+        build_clip_pairs(tmp_path / "clips", tmp_path / "pairs", PairOptions(frames=9, size=None))
     assert not (tmp_path / "pairs").exists()
 
 
