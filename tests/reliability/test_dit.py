@@ -1,11 +1,12 @@
-"""Reliability of GS-DiT's entry points (``gsdit train dit``, ``gsdit dit pairs``, ``gsdit generate`` and
-their library functions): bad input is refused in one line before anything is written, paths from users or
-files stay where they belong, and a damaged checkpoint never ends a resume in a traceback.
+"""Reliability of GS-DiT's entry points (``gsdit train dit``, ``gsdit generate`` and their library
+functions; ``gsdit dit pairs`` is in test_dit_pairs.py): bad input is refused in one line before anything is
+written, paths from users or files stay where they belong, and a damaged checkpoint never ends a resume in
+a traceback.
 
 Categories: ``config`` (TrainConfig fields and config files), ``path`` (run names and manifest entries that
-leave their folder), ``resume`` (damaged checkpoints, bad resume paths), ``pairs`` (frame counts and sizes
-training would refuse), ``generate`` (devices, sampling options, checkpoint sources). Each docstring says
-whether the case failed before this suite ("defect before") or was already answered well ("clean before").
+leave their folder), ``resume`` (damaged checkpoints, bad resume paths), ``generate`` (devices, sampling
+options, checkpoint sources). Each docstring says whether the case failed before this suite ("defect
+before") or was already answered well ("clean before").
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from gsdit.dit.checks import check_generate_options, resolve_dit_source
 from gsdit.dit.config import TrainConfig, load_config
 from gsdit.dit.data import CachedGuidanceDataset, read_manifest
 from gsdit.dit.generate import generate_from_guidance, load_pipeline
-from gsdit.dit.pairs import PairOptions, build_clip_pairs, build_synth_pairs, check_pairs_options
 from gsdit.dit.train import train_dit
 from gsdit.dit.train_state import checkpoint_problem
 from gsdit.errors import InputError
@@ -380,58 +380,6 @@ def test_resume_folder_without_checkpoints(tmp_path, capsys):
     """``--resume`` of a folder without checkpoints (clean before)."""
     (tmp_path / "empty").mkdir()
     assert_refused(_train(tmp_path) + ["--resume", tmp_path / "empty"], tmp_path, capsys, "checkpoint")
-
-
-# ---------------------------------------------------------------------------------------------- pairs
-BAD_PAIR_SHAPES = [
-    (8, (64, 64), "--frames"),
-    (0, (64, 64), "--frames"),
-    (9, (30, 30), "--size"),
-    (9, (8, 16), "--size"),
-]
-
-
-@pytest.mark.parametrize("frames, size, needle", BAD_PAIR_SHAPES)
-def test_pairs_shape_training_refuses_is_refused_first(tmp_path, frames, size, needle):
-    """``dit pairs --frames 8 --size 30x30`` rendered and wrote pairs that training then refused (defect
-    before): check_pairs_options and both builders refuse them before anything is written."""
-    with pytest.raises(InputError, match=needle):
-        check_pairs_options(frames, size)
-    with pytest.raises(InputError, match=needle):
-        build_synth_pairs(tmp_path / "pairs", 1, frames=frames, height=size[0], width=size[1])
-    clips = tmp_path / "clips" / "c"
-    clips.mkdir(parents=True)
-    write_video(clips / "video.mp4", np.zeros((9, 32, 32, 3), np.uint8), fps=8)
-    np.save(clips / "depth.npy", np.ones((9, 32, 32), np.float32))
-    with pytest.raises(InputError, match=needle):
-        build_clip_pairs(
-            tmp_path / "clips", tmp_path / "pairs", PairOptions(frames=frames, size=f"{size[0]}x{size[1]}")
-        )
-    assert not (tmp_path / "pairs").exists()
-
-
-@pytest.mark.parametrize("frames, size, needle", BAD_PAIR_SHAPES[::2])
-def test_pairs_cli_shape_refused_in_one_line(tmp_path, capsys, frames, size, needle):
-    """The CLI prints its progress bar before the builder refuses: two lines on stderr (defect before)."""
-    argv = ["dit", "pairs", "--out", tmp_path / "pairs", "--synth", "1", "--frames", frames]
-    assert_refused(argv + ["--size", f"{size[0]}x{size[1]}"], tmp_path, capsys, needle)
-
-
-def test_pairs_clip_own_size_checked_before_writing(tmp_path):
-    """``size=None`` keeps each clip's size: a 24x40 clip is refused before its pair is written (defect
-    before)."""
-    clips = tmp_path / "clips" / "c"
-    clips.mkdir(parents=True)
-    write_video(clips / "video.mp4", np.zeros((9, 24, 40, 3), np.uint8), fps=8)
-    np.save(clips / "depth.npy", np.ones((9, 24, 40), np.float32))
-    with pytest.raises(InputError, match="--size"):
-        build_clip_pairs(tmp_path / "clips", tmp_path / "pairs", PairOptions(frames=9, size=None))
-    assert not (tmp_path / "pairs").exists()
-
-
-def test_pairs_nothing_to_do(tmp_path, capsys):
-    """Neither --synth nor --clips (clean before)."""
-    assert_refused(["dit", "pairs", "--out", tmp_path / "pairs"], tmp_path, capsys, "--synth")
 
 
 # ---------------------------------------------------------------------------------------------- generate
