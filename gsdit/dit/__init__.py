@@ -3,7 +3,8 @@
 Submodules: :mod:`~gsdit.dit.widen` (patch-embedding widening), :mod:`~gsdit.dit.guidance` (guidance
 frames → latents), :mod:`~gsdit.dit.model` (denoiser call, objective), :mod:`~gsdit.dit.pipeline`
 (``GSDiTPipeline``), :mod:`~gsdit.dit.checkpoint` (the checkpoint format), :mod:`~gsdit.dit.data` (dataset and
-cache), :mod:`~gsdit.dit.pairs` (training pairs), :mod:`~gsdit.dit.config`, :mod:`~gsdit.dit.train`,
+cache), :mod:`~gsdit.dit.pairs`, :mod:`~gsdit.dit.pair_options` and :mod:`~gsdit.dit.pair_files` (training
+pairs), :mod:`~gsdit.dit.config`, :mod:`~gsdit.dit.train`,
 :mod:`~gsdit.dit.train_state`, :mod:`~gsdit.dit.train_data` and :mod:`~gsdit.dit.train_export` (training),
 :mod:`~gsdit.dit.generate` (inference entry point), :mod:`~gsdit.dit.checks` (up-front input checks),
 :mod:`~gsdit.dit.tiny` (tiny random components). See README.md beside this file.

@@ -327,6 +327,8 @@ def build_clip_pair(
         "options": _options_record(opts),
     }
     write_pair(out_dir, name, clip.frames, video, loaded.caption, clip.fps, record)
+    h = record["hole_fraction"]
+    log.info("pair %s: holes %.1f %% of frame 0, %.1f %% of the last frame", name, 100 * h[0], 100 * h[-1])
     return record
 
 

@@ -1,9 +1,12 @@
 """GS-DiT training pairs rendered from pseudo 4D Gaussian fields, and training on them."""
 
+import json
+
 import numpy as np
 import pytest
 
 from gsdit.core.seeds import DIT_PAIRS_BASE_SEED
+from gsdit.dit.pair_files import read_coverage
 from gsdit.dit.pairs import build_synth_pairs
 from gsdit.dit.train import train_dit
 from gsdit.errors import InputError
@@ -24,6 +27,12 @@ def test_synth_pairs_carry_frame0_content_along_exact_tracks(tmp_path):
     assert err[0] < err[-1] and err[-1] < 60
     holes = [(guidance[t].max(-1) < 8).mean() for t in (0, 8)]
     assert holes[1] >= holes[0]
+    # the render's coverage beside it: frame 0 whole, the record's hole fractions read from it
+    cov = read_coverage(pair)
+    rec = json.loads((pair / "pair.json").read_text())
+    assert cov.shape == (9, 64, 96) and (cov[0] < 0.5).mean() == 0.0
+    np.testing.assert_allclose(rec["hole_fraction"], (cov < 0.5).mean(axis=(1, 2)), atol=1e-12)
+    assert rec["field"]["tracks"] == "exact" and rec["scene_seed"] == DIT_PAIRS_BASE_SEED
     # resumable: a second call keeps the finished pair
     mtime = (pair / "video.mp4").stat().st_mtime_ns
     build_synth_pairs(tmp_path / "pairs", 1, frames=9, height=64, width=96)
