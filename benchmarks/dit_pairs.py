@@ -121,7 +121,8 @@ def markdown(res: dict) -> str:
     L += [
         f"Machine: {res['machine']}. Data and protocol: the docstring of benchmarks/dit_pairs.py (49 frames, "
         "320×512, mask-layered depth of benchmarks/fields.py, frame 0's D3D-PT tracks, the clip's own "
-        "cameras; hole = coverage α < 0.5).",
+        "cameras; hole = coverage α < 0.5). s: wall-clock seconds per pair (tracking, render, writing), on "
+        "2 cores shared with other jobs.",
         "",
         "| clip | field | frame 0 | frame 24 | frame 48 | max (frame) | Spearman ρ(t) | grows | s |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -164,7 +165,9 @@ def main(argv=None) -> None:
         res = run(args.keep or Path(tmp))
         rows = res.pop("_rows")
         args.out.mkdir(parents=True, exist_ok=True)
-        save_contact_sheet(args.out / "dit_pairs.png", rows, frame_indices=[0, T_DAVIS // 2, T_DAVIS - 1])
+        save_contact_sheet(
+            args.out / "dit_pairs.png", rows, frame_indices=[0, T_DAVIS // 2, T_DAVIS - 1], thumb_width=160
+        )
     res["command"] = cmd
     res["machine"] = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()}
     res["seconds"] = time.perf_counter() - t0
