@@ -124,8 +124,13 @@ def test_make_tiny_dit_then_generate_end_to_end(tmp_path):
     assert [f.shape for f in frames] == [(9, 32, 48, 3), (17, 48, 32, 3)] and all(
         f.dtype == np.uint8 for f in frames
     )
+    # any frame count: 8 frames are padded to one 9-frame window and trimmed back (gsdit.dit.long)
+    eight = generate_from_guidance(
+        [np.zeros((8, 32, 32, 3), np.uint8)], out, num_inference_steps=1, device="cpu"
+    )
+    assert eight[0].shape == (8, 32, 32, 3)
     with pytest.raises(InputError, match="guidance video 0"):
-        generate_from_guidance([np.zeros((8, 32, 32, 3), np.uint8)], out, num_inference_steps=1, device="cpu")
+        generate_from_guidance([np.zeros((9, 30, 32, 3), np.uint8)], out, num_inference_steps=1, device="cpu")
     with pytest.raises(InputError, match="uint8"):
         generate_from_guidance([np.zeros((9, 32, 32, 3), np.float32)], out, device="cpu")
     with pytest.raises(InputError, match="does not exist"):
