@@ -102,11 +102,13 @@ def write_pair(
     caption: str,
     fps: float,
     record: dict,
+    crf: int = 12,
 ) -> Path:
-    """``out_dir/name`` with :data:`PAIR_FILES`, put in place whole (:func:`gsdit.io.atomic.atomic_dir`)."""
+    """``out_dir/name`` with :data:`PAIR_FILES`, put in place whole (:func:`gsdit.io.atomic.atomic_dir`); the
+    videos H.264 at ``crf`` (0: lossless), deterministic."""
     with atomic_dir(Path(out_dir) / name) as tmp:
-        write_video(tmp / "video.mp4", video, fps, crf=12, deterministic=True)
-        write_video(tmp / "guidance.mp4", guidance.rgb_uint8(), fps, crf=12, deterministic=True)
+        write_video(tmp / "video.mp4", video, fps, crf=crf, deterministic=True)
+        write_video(tmp / "guidance.mp4", guidance.rgb_uint8(), fps, crf=crf, deterministic=True)
         save_coverage(tmp / "coverage.npz", coverage_uint8(guidance.alpha))
         (tmp / "caption.txt").write_text(caption + "\n")
         (tmp / "pair.json").write_text(json.dumps(record, indent=1) + "\n")

@@ -53,8 +53,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
-from enum import Enum
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -62,19 +61,29 @@ import numpy as np
 from gsdit.core.seeds import DIT_PAIRS_BASE_SEED, check_train_seeds
 from gsdit.core.tracks import Tracks
 from gsdit.depth import DepthModel, is_model_source, load_default_depth_model
-from gsdit.dit.checks import check_size
 from gsdit.dit.pair_files import hole_fractions, render_pair_guidance, write_pair
 from gsdit.dit.pair_options import PAIR_FORMAT, PairOptions, check_pair_options, check_pairs_options
-from gsdit.dit.pair_options import pair_field_options as _field_options
+from gsdit.dit.pair_steps import (
+    PairClip,
+    add_depth_file,
+    add_given_tracks,
+    add_model_depth,
+    check_pair_shape,
+    decode_pair_clip,
+    needs_depth_model,
+    needs_tracker,
+    options_record,
+    pair_field,
+    pair_record,
+    render_pair,
+    track_frame0,
+    uses_given_tracks,
+    write_clip_pair,
+)
 from gsdit.errors import InputError
 from gsdit.field import from_depth, from_tracks
 from gsdit.io.clip import Clip
 from gsdit.io.tracks import load_tracks
-from gsdit.pipeline.field import build_field, track_field
-from gsdit.pipeline.options import ClipOptions, DepthOptions, FieldFrom
-from gsdit.pipeline.references import build_multi_reference, check_reference_clip
-from gsdit.pipeline.reshoot import depth_summary
-from gsdit.pipeline.source import brings_own_depth, load_source, with_depth
 from gsdit.synth import make_scene, render_scene
 from gsdit.synth.groundtruth import dense_tracks
 from gsdit.utils.names import safe_name
@@ -86,6 +95,7 @@ __all__ = [
     "check_pairs_options",
     "build_synth_pairs",
     "build_clip_pair",
+    "load_pair_clip",
     "plan_clip_pairs",
     "build_clip_pairs",
     "load_pair_depth_model",
@@ -107,15 +117,6 @@ class ClipArrays:
     caption: str = ""
 
 
-@dataclass(frozen=True)
-class _Loaded:
-    clip: Clip
-    caption: str
-    tracks: Tracks | None
-    tracks_from: str | None  # "tracks.npz" / "given"
-    depth_from: str | None  # the depth file's name / "given" / None (none yet)
-
-
 @dataclass
 class ClipPlan:
     """What :func:`plan_clip_pairs` checked: the clip folders to build, those already built, the model."""
@@ -128,53 +129,24 @@ class ClipPlan:
     depth_model: DepthModel | None = None
 
 
-def _options_record(opts: PairOptions) -> dict:
-    return {k: (v.value if isinstance(v, Enum) else v) for k, v in asdict(opts).items()}
-
-
 def _first(*paths: Path) -> Path | None:
     return next((p for p in paths if p.exists()), None)
 
 
-def _check_shape(clip: Clip, opts: PairOptions, where: str) -> Clip:
-    if clip.num_frames < opts.frames:
-        raise InputError(f"{where}: has {clip.num_frames} frames, GS-DiT pairs need {opts.frames} (--frames)")
-    clip = clip if clip.num_frames == opts.frames else _first_frames(clip, opts.frames)
-    hw = opts.hw
-    if hw is None:
-        check_size(clip.height, clip.width, f"{where}: frame size (pass --size)")
-    elif (clip.height, clip.width) != hw:
-        raise InputError(f"{where}: frames are {clip.height}x{clip.width}, --size asks for {hw[0]}x{hw[1]}")
-    return clip
-
-
-def _first_frames(clip: Clip, n: int) -> Clip:
-    depth = None if clip.depth is None else clip.depth[:n]
-    return clip.with_(frames=clip.frames[:n], depth=depth, depth_completed=None, c2w=None, masks=None)
-
-
-def _load_folder(src: Path, opts: PairOptions, model: DepthModel | None) -> _Loaded:
+def _load_folder(src: Path, opts: PairOptions) -> PairClip:
     video = _first(src / "video.mp4", src / "frames")
     if video is None:
         raise InputError(f"clip {src}: needs video.mp4 (or a frames/ folder)")
-    depth_file = _first(src / "depth.npz", src / "depth.npy")
-    clip_opts = ClipOptions(video=video, frames=opts.frames, size=opts.size)
-    clip = _check_shape(load_source(clip_opts), opts, f"clip {src.name}")
-    depth_opts = DepthOptions(
-        depth=None if depth_file is None else str(depth_file),
-        median_depth=opts.median_depth,
-        complete_depth=opts.complete_depth,
-    )
-    clip = with_depth(clip, depth_opts, progress=False, model=model)
-    depth_from = depth_file.name if depth_file else ("rgbd" if brings_own_depth(clip_opts) else None)
-    tracks_file, tracks = src / "tracks.npz", None
-    if tracks_file.exists() and _uses_given_tracks(opts):
-        tracks = _check_tracks(load_tracks(tracks_file), clip, "tracks.npz")
     caption = (src / "caption.txt").read_text().strip() if (src / "caption.txt").exists() else ""
-    return _Loaded(clip, caption, tracks, "tracks.npz" if tracks else None, depth_from)
+    pc = decode_pair_clip(video, opts, f"clip {src.name}", caption)
+    pc = add_depth_file(pc, opts, _first(src / "depth.npz", src / "depth.npy"))
+    tracks_file = src / "tracks.npz"
+    if tracks_file.exists() and uses_given_tracks(opts):
+        pc = add_given_tracks(pc, opts, load_tracks(tracks_file), "tracks.npz")
+    return pc
 
 
-def _load_arrays(a: ClipArrays, opts: PairOptions, model: DepthModel | None) -> _Loaded:
+def _load_arrays(a: ClipArrays, opts: PairOptions) -> PairClip:
     where = f"clip {a.name}"
     frames = np.asarray(a.frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
@@ -182,51 +154,23 @@ def _load_arrays(a: ClipArrays, opts: PairOptions, model: DepthModel | None) -> 
     if a.depth is not None and np.shape(a.depth) != frames.shape[:3]:
         raise InputError(f"{where}: depth is {np.shape(a.depth)}, the frames are {frames.shape[:3]}")
     clip = Clip(frames=frames, fps=a.fps, K=a.K, depth=a.depth, name=a.name)
-    clip = _check_shape(clip, opts, where)
-    clip = with_depth(
-        clip,
-        DepthOptions(median_depth=opts.median_depth, complete_depth=opts.complete_depth),
-        progress=False,
-        model=model,
+    pc = PairClip(
+        check_pair_shape(clip, opts, where), a.caption, depth_from="given" if a.depth is not None else None
     )
-    tracks = _check_tracks(a.tracks, clip, "the given tracks") if _uses_given_tracks(opts) else None
-    depth_from = "given" if a.depth is not None else None
-    return _Loaded(clip, a.caption, tracks, "given" if tracks is not None else None, depth_from)
+    pc = add_depth_file(pc, opts, None)  # completes the given depth
+    return add_given_tracks(pc, opts, a.tracks, "given")
 
 
-def _check_tracks(tracks: Tracks | None, clip: Clip, what: str) -> Tracks | None:
-    """Given tracks are frame 0's, of the clip as loaded."""
-    if tracks is None:
-        return None
-    if tracks.query_frame != 0:
-        raise InputError(f"{what} tracks frame {tracks.query_frame}; pairs need frame 0's tracks")
-    if tracks.shape != (clip.num_frames, clip.height, clip.width):
-        shape = (clip.num_frames, clip.height, clip.width)
-        raise InputError(f"{what} is {tracks.shape}, the clip as loaded is {shape} (--frames, --size)")
-    return tracks
-
-
-def _uses_given_tracks(opts: PairOptions) -> bool:
-    return opts.field_from is FieldFrom.tracks and opts.references is None
-
-
-def _load(source: Path | ClipArrays, opts: PairOptions, model: DepthModel | None) -> _Loaded:
+def load_pair_clip(source: str | Path | ClipArrays, opts: PairOptions) -> PairClip:
+    """A clip folder (layout in the module docstring) or :class:`ClipArrays` loaded and checked: frames,
+    depth file, given tracks, caption (the first steps of :mod:`gsdit.dit.pair_steps`); no model runs."""
     if isinstance(source, ClipArrays):
-        return _load_arrays(source, opts, model)
+        return _load_arrays(source, opts)
     try:
-        return _load_folder(Path(source), opts, model)
+        return _load_folder(Path(source), opts)
     except InputError as e:
         msg = str(e)
         raise InputError(msg if msg.startswith("clip ") else f"clip {Path(source).name}: {msg}") from None
-
-
-def _needs_depth_model(loaded: _Loaded) -> bool:
-    """Without depth no field can be built, except one from given tracks."""
-    return loaded.clip.depth is None and loaded.tracks is None
-
-
-def _needs_tracker(loaded: _Loaded, opts: PairOptions) -> bool:
-    return opts.field_from is FieldFrom.tracks and loaded.tracks is None
 
 
 def load_pair_depth_model(opts: PairOptions) -> DepthModel:
@@ -262,7 +206,7 @@ def _finished(pair_dir: Path, opts: PairOptions) -> bool:
     if (
         isinstance(rec, dict)
         and rec.get("format") == PAIR_FORMAT
-        and rec.get("options") == _options_record(opts)
+        and rec.get("options") == options_record(opts)
     ):
         return True
     raise InputError(
@@ -281,7 +225,8 @@ def build_clip_pair(
     """Make the pair of one clip — a folder (layout in the module docstring) or :class:`ClipArrays` — as
     ``out_dir/NAME`` and return its ``pair.json`` record. Checks everything before writing; a finished pair
     made with the same options is kept and its record returned. ``depth_model``: a loaded model for clips
-    without depth (else loaded here when needed, :func:`load_pair_depth_model`). Deterministic."""
+    without depth (else loaded here when needed, :func:`load_pair_depth_model`). Deterministic. The steps
+    are those of :mod:`gsdit.dit.pair_steps`, which ``gsdit prepare`` runs as its stages."""
     opts = options or PairOptions()
     check_pair_options(opts)
     name = source.name if isinstance(source, ClipArrays) else Path(source).name
@@ -289,44 +234,14 @@ def build_clip_pair(
     out_dir = Path(out_dir)
     if _finished(out_dir / name, opts):
         return json.loads((out_dir / name / "pair.json").read_text())
-    loaded = _load(source, opts, depth_model)
-    if _needs_depth_model(loaded):
-        model = depth_model or load_pair_depth_model(opts)
-        dopts = DepthOptions(median_depth=opts.median_depth, complete_depth=opts.complete_depth)
-        clip = with_depth(loaded.clip, dopts, progress=False, model=model)
-        loaded = _Loaded(clip, loaded.caption, loaded.tracks, loaded.tracks_from, f"model {model.name}")
-    clip = loaded.clip
-    fopts = _field_options(opts)
-    refs: list[int] | None = [0]
-    if opts.field_from is FieldFrom.depth:
-        fld, refs, tracks_from = build_field(clip, fopts), None, None
-    elif loaded.tracks is not None:
-        fld, tracks_from = track_field(clip, loaded.tracks, fopts), loaded.tracks_from
-    else:
-        check_reference_clip(clip, fopts)
-        fld, refs, _ = build_multi_reference(clip, fopts, progress)
-        tracks_from = opts.tracker
-    video = render_pair_guidance(fld, clip.num_frames, opts.backend.value, opts.sizing)
-    record = {
-        "format": PAIR_FORMAT,
-        "version": 1,
-        "name": name,
-        "frames": clip.num_frames,
-        "height": clip.height,
-        "width": clip.width,
-        "fps": clip.fps,
-        "K": clip.K.tolist(),
-        "field": {
-            "source": fld.source,
-            "references": refs,
-            "tracks": tracks_from,
-            "gaussians": fld.num_gaussians,
-        },
-        "depth": dict(source=loaded.depth_from, **(depth_summary(clip) or {})),
-        "hole_fraction": hole_fractions(video.alpha).tolist(),
-        "options": _options_record(opts),
-    }
-    write_pair(out_dir, name, clip.frames, video, loaded.caption, clip.fps, record)
+    pc = load_pair_clip(source, opts)
+    if needs_depth_model(pc):
+        pc = add_model_depth(pc, opts, depth_model or load_pair_depth_model(opts))
+    pc = track_frame0(pc, opts)
+    pf = pair_field(pc, opts, progress)
+    video = render_pair(pf, pc, opts)
+    record = pair_record(name, pc, pf, video, opts)
+    write_clip_pair(out_dir, name, pc, video, record)
     h = record["hole_fraction"]
     log.info("pair %s: holes %.1f %% of frame 0, %.1f %% of the last frame", name, 100 * h[0], 100 * h[-1])
     return record
@@ -355,9 +270,9 @@ def plan_clip_pairs(
         if _finished(out_dir / name, opts):
             plan.done.append(name)
             continue
-        loaded = _load(clips_dir / name, opts, None)  # read and checked now, built later
-        need_model |= _needs_depth_model(loaded)
-        need_tracker |= _needs_tracker(loaded, opts)
+        pc = load_pair_clip(clips_dir / name, opts)  # read and checked now, built later
+        need_model |= needs_depth_model(pc)
+        need_tracker |= needs_tracker(pc, opts)
         plan.todo.append(name)
     if need_model:
         plan.depth_model = load_pair_depth_model(opts)

@@ -9,10 +9,12 @@ references are fused so each surface is drawn once; ``auto`` picks them greedily
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 
 import numpy as np
 
 from gsdit.core.depth import valid_depth
+from gsdit.core.tracks import Tracks
 from gsdit.errors import InputError
 from gsdit.field import PseudoGaussianField, from_reference_frame, from_tracks
 from gsdit.field.multi import (
@@ -74,17 +76,21 @@ def reference_motion(clip: Clip, opts: FieldOptions) -> str:
 
 
 def build_multi_reference(
-    clip: Clip, opts: FieldOptions, progress=None
+    clip: Clip, opts: FieldOptions, progress=None, tracks: Mapping[int, Tracks] | None = None
 ) -> tuple[PseudoGaussianField, list[int], list[np.ndarray]]:
     """The fused field of ``opts.references`` on ``clip``; returns it, the reference frames and the
-    per-frame source coverage after each greedy step (one entry for an explicit list)."""
+    per-frame source coverage after each greedy step (one entry for an explicit list). ``tracks``: dense
+    tracks of some reference frames already computed (``{r: tracks of frame r}``), used instead of running
+    ``opts.tracker`` on those frames (``gsdit prepare`` tracks in its own stage)."""
     if clip.depth is None:
         raise InputError("--references needs depth: pass --depth (or an RGB-D folder)")
     if not valid_depth(clip.depth).any():
         raise InputError("the depth has no valid value (all zero or non-finite)")
     spec = parse_references(opts.references, clip.num_frames)
     motion = reference_motion(clip, opts)
-    build = _pose_builder(clip, opts) if motion == "poses" else _track_builder(clip, opts, progress)
+    build = (
+        _pose_builder(clip, opts) if motion == "poses" else _track_builder(clip, opts, progress, tracks or {})
+    )
     distance = pose_distance(clip.c2w) if motion == "poses" else time_distance
     if spec == "auto":
         fused, refs, history = choose_references(
@@ -109,16 +115,22 @@ def _pose_builder(clip: Clip, opts: FieldOptions):
     return build
 
 
-def _track_builder(clip: Clip, opts: FieldOptions, progress):
-    from gsdit.tracking import make_tracker  # noqa: PLC0415 - torch and the weights only when tracking
+def _track_builder(clip: Clip, opts: FieldOptions, progress, given: Mapping[int, Tracks]):
+    trackers = []  # made on the first reference without given tracks
 
-    tracker = make_tracker(opts.tracker, clip.frames, clip.depth, clip.K)
+    def run_tracker(r: int) -> Tracks:
+        if not trackers:
+            from gsdit.tracking import make_tracker  # noqa: PLC0415 - torch and the weights only when tracking
 
-    def build(r: int) -> ReferenceField:
+            trackers.append(make_tracker(opts.tracker, clip.frames, clip.depth, clip.K))
         task = progress.add_task(f"track reference {r}", total=None) if progress is not None else None
-        tr = tracker.track(r)
+        tr = trackers[0].track(r)
         if task is not None:
             progress.update(task, total=1, completed=1)
+        return tr
+
+    def build(r: int) -> ReferenceField:
+        tr = given[r] if r in given else run_tracker(r)
         f = from_tracks(tr, clip.frames, K=clip.K, opacity=opts.opacity, keep_occluded=not opts.drop_occluded)
         return ReferenceField(f)  # the surface rule needs no seen (seen_by_tracks for the visibility rule)
 
