@@ -79,6 +79,7 @@ def run_once(src: Path, out: Path, cpus: int, frames: int, size: tuple[int, int]
     """One prepare run with a fresh embedded Ray of ``cpus`` CPUs."""
     import ray
 
+    from gsdit.dit.pair_options import PairOptions
     from gsdit.prepare import PrepareConfig, prepare
 
     allowed = sorted(os.sched_getaffinity(0))
@@ -90,7 +91,7 @@ def run_once(src: Path, out: Path, cpus: int, frames: int, size: tuple[int, int]
         ray.init(address="local", num_cpus=cpus, include_dashboard=False, log_to_driver=False)
         ray_start = time.perf_counter() - t0
         try:
-            cfg = PrepareConfig(frames=frames, size=size)
+            cfg = PrepareConfig(PairOptions(frames=frames, size=f"{size[0]}x{size[1]}"))
             result = prepare(src, out, cfg, progress=False, say=lambda m: None)
         finally:
             ray.shutdown()

@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from pathlib import Path
 
 import typer
 
-from gsdit.depth.models import DEFAULT_DEPTH_MODEL
+from gsdit.cli.options import grouped
+from gsdit.dit.pair_options import PairOptions
 from gsdit.errors import InputError
 from gsdit.utils.progress import console, err_console
 
 __all__ = ["prepare_cmd"]
-
-def _size(text: str) -> tuple[int, int] | None:
-    from gsdit.pipeline.sizes import parse_size
-
-    return None if text.strip().lower() == "keep" else parse_size(text)
 
 
 def _print_summary(result) -> None:
@@ -44,7 +41,9 @@ def _cache(out: Path, cache: Path, model: str, frames: int, device: str) -> Path
     return prepare_dataset(out, cache, model, num_frames=frames, device=device, overwrite=overwrite)
 
 
+@grouped
 def prepare_cmd(
+    pairs: PairOptions,
     source: str = typer.Argument(
         ...,
         help="Clips: a folder, a glob ('clips/*.mp4'), a manifest (.jsonl/.csv) or WebDataset shards (.tar).",
@@ -52,21 +51,12 @@ def prepare_cmd(
     out: Path = typer.Option(
         ..., "--out", "-o", help="Folder of pairs to write (NAME/video.mp4, guidance.mp4, ...)."
     ),
-    frames: int = typer.Option(49, "--frames", "-n", help="Frames per pair (8k+1); shorter clips fail."),
-    size: str = typer.Option(
-        "320x512", help="Resize and centre-crop to HEIGHTxWIDTH (multiples of 16), or keep."
-    ),
-    resize_mode: str = typer.Option("crop", help="crop, resize or pad."),
-    depth_model: str = typer.Option(
-        DEFAULT_DEPTH_MODEL, help="Transformers depth model (dir or hub id) for clips without depth files."
-    ),
-    median_depth: float = typer.Option(2.0, help="Median depth (m) of frame 0 for relative depth models."),
-    complete_depth: bool = typer.Option(True, help="Fill pixels without depth from their neighbours."),
+    resize_mode: str = typer.Option("crop", help="crop, resize or pad (gsdit dit pairs: crop)."),
+    depth_model: str | None = typer.Option(None, hidden=True, help="Former name of --depth."),
     weights: Path | None = typer.Option(None, help="D3D-PT weights (default: the shipped d3dpt-cpu-small)."),
     init: str = typer.Option("lk", help="D3D-PT initial tracks: lk or cotracker3 (--init-weights)."),
     init_weights: Path | None = typer.Option(None, help="CoTracker3 checkpoint for --init cotracker3."),
     init_stride: int | None = typer.Option(None, help="Grid spacing (px) of the initial tracks."),
-    backend: str = typer.Option("auto", help="Rasterizer backend: auto, cpu, torch, gsplat."),
     crf: int = typer.Option(12, help="H.264 quality (0..51) of video.mp4 and guidance.mp4."),
     stage: list[str] = typer.Option(
         [],
@@ -86,7 +76,8 @@ def prepare_cmd(
     cache_model: str | None = typer.Option(None, help="CogVideoX base or GS-DiT dir / hub id for --cache."),
     cache_device: str = typer.Option("cpu", help="Device of --cache's encoders."),
 ) -> None:
-    """Decode, depth, D3D-PT tracks of frame 0, field, guidance render and the pair of every clip, on Ray.
+    """Decode, depth, D3D-PT tracks of frame 0, field, guidance render and the pair of every clip, on Ray:
+    the pairs of gsdit dit pairs --clips (the same steps and, for the same flags, the same files).
 
     Resumable (a rerun skips done clips), fault-isolated (a bad clip is a line of OUT/failures.jsonl).
     Exit codes: 0 every clip has its pair; 1 some clips failed (OUT/failures.jsonl); 2 bad input.
@@ -99,18 +90,19 @@ def prepare_cmd(
         from gsdit.io.outputs import check_writable_dir
 
         check_writable_dir(cache, "--cache")
+    if depth_model is not None:
+        if pairs.depth is not None:
+            raise InputError("--depth-model is the former name of --depth: give one of them")
+        pairs = replace(pairs, depth=depth_model)
+    if pairs.size is not None and pairs.size.strip().lower() == "keep":
+        pairs = replace(pairs, size=None)
     cfg = PrepareConfig(
-        frames=frames,
-        size=_size(size),
+        pair=pairs,
         resize_mode=resize_mode,
-        depth_model=depth_model,
-        median_depth=median_depth,
-        complete_depth=complete_depth,
         weights=None if weights is None else str(weights),
         init=init,
         init_weights=None if init_weights is None else str(init_weights),
         init_stride=init_stride,
-        backend=backend,
         crf=crf,
     )
     verbose = logging.getLogger("gsdit").isEnabledFor(logging.DEBUG)
@@ -152,6 +144,6 @@ def prepare_cmd(
     if cache is not None and result.done + result.skipped == 0:
         err_console.print("prepare: no pairs, so no latent cache", highlight=False)
     elif cache is not None:
-        path = _cache(out, cache, cache_model, frames, cache_device)
+        path = _cache(out, cache, cache_model, pairs.frames, cache_device)
         console.print(f"prepare: latent cache in {path}", highlight=False)
     raise typer.Exit(result.exit_code)

@@ -173,17 +173,17 @@ def load_pair_clip(source: str | Path | ClipArrays, opts: PairOptions) -> PairCl
         raise InputError(msg if msg.startswith("clip ") else f"clip {Path(source).name}: {msg}") from None
 
 
-def load_pair_depth_model(opts: PairOptions) -> DepthModel:
-    """The depth model for clips without depth files: ``opts.depth`` (a model folder or hub id), else
-    :data:`gsdit.depth.DEFAULT_DEPTH_MODEL`; offline without a local copy, one :class:`InputError` line."""
+def load_pair_depth_model(opts: PairOptions, device: str = "cpu") -> DepthModel:
+    """The depth model for clips without depth files, on ``device``: ``opts.depth`` (a model folder or hub
+    id), else :data:`gsdit.depth.DEFAULT_DEPTH_MODEL`; offline without a local copy, one InputError."""
     if opts.depth is None:
-        return load_default_depth_model(device="cpu")
+        return load_default_depth_model(device=device)
     if not is_model_source(opts.depth):
         raise InputError(
             f"--depth {opts.depth}: give a depth model (a folder with config.json or a hub id); depth "
             "files go in each clip folder as NAME/depth.npz or NAME/depth.npy"
         )
-    return DepthModel.from_pretrained(opts.depth, device="cpu")
+    return DepthModel.from_pretrained(opts.depth, device=device)
 
 
 def _check_tracker(opts: PairOptions) -> None:

@@ -1,5 +1,10 @@
 """What ``gsdit prepare`` makes (:class:`PrepareConfig`), what each stage may use (:class:`StageResources`).
 
+A :class:`PrepareConfig` holds the :class:`~gsdit.dit.pair_options.PairOptions` of ``gsdit dit pairs`` (the
+recipe: frames, size, field, tracker, depth, rasterizer; the same flags with the same meaning) and what only
+``gsdit prepare`` sets: the resize mode, the D3D-PT weights and initialisation, the videos' crf. With the
+defaults of these, a clip's pair is the one ``gsdit dit pairs --clips`` makes of it.
+
 The config decides the bytes of every pair, so its :meth:`PrepareConfig.key` is stored in each clip's done
 record: a rerun skips a clip only when the key (and the clip's inputs) are unchanged. Resources decide only
 where and how fast a stage runs (never its output), so they are not part of the key.
@@ -16,11 +21,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from gsdit.depth.models import DEFAULT_DEPTH_MODEL
-from gsdit.dit.checks import check_frames, check_size
+from gsdit.dit.pair_options import PairOptions, check_pair_options
 from gsdit.errors import InputError
 
 __all__ = [
@@ -49,24 +54,51 @@ RESIZE_MODES = ("crop", "resize", "pad")
 class PrepareConfig:
     """How each clip becomes a GS-DiT pair (everything here changes the output bytes)."""
 
-    frames: int = 49  # frames per pair (8k+1); a clip with fewer fails, longer clips are cut
-    size: tuple[int, int] | None = (320, 512)  # (H, W), multiples of 16; None keeps each clip's own size
-    resize_mode: str = "crop"  # crop, resize or pad (gsdit.io.preprocess)
-    depth_model: str = DEFAULT_DEPTH_MODEL  # transformers depth model for clips without depth files
-    median_depth: float = 2.0  # metres, median of frame 0 for relative depth models
-    complete_depth: bool = True  # fill pixels without depth from their neighbours
-    weights: str | None = None  # D3D-PT weights (None: the shipped d3dpt-cpu-small)
+    pair: PairOptions = field(default_factory=PairOptions)  # the recipe (gsdit dit pairs' options)
+    resize_mode: str = "crop"  # crop, resize or pad (gsdit.io.preprocess); gsdit dit pairs crops
+    weights: str | None = None  # D3D-PT weights (None: the shipped d3dpt-cpu-small, as gsdit dit pairs)
     init: str = "lk"  # D3D-PT sparse initialisation (lk; cotracker3 needs init_weights)
     init_weights: str | None = None
     init_stride: int | None = None
-    keep_occluded: bool = True  # track field: keep occluded points (the default of gsdit.field.from_tracks)
-    backend: str = "auto"  # rasterizer backend
-    crf: int = 12  # H.264 quality of video.mp4 and guidance.mp4 (as gsdit dit pairs writes them)
+    crf: int = 12  # H.264 quality of video.mp4 and guidance.mp4 (12: as gsdit dit pairs writes them)
+
+    @property
+    def frames(self) -> int:
+        return self.pair.frames
+
+    @property
+    def depth_model(self) -> str:
+        """The depth model of clips without depth files (``--depth``, default the package's)."""
+        return self.pair.depth or DEFAULT_DEPTH_MODEL
+
+    def tracker_options(self) -> dict:
+        """The options of ``opts.tracker`` beyond gsdit dit pairs' (D3D-PT: weights, initialisation)."""
+        if self.pair.tracker != "d3dpt":
+            return {}
+        return {
+            "weights": self.weights,
+            "init": self.init,
+            "init_weights": self.init_weights,
+            "init_stride": self.init_stride,
+        }
+
+    def extra_record(self) -> dict:
+        """What ``pair.json`` records beyond ``options``: the prepare-only settings that differ from the
+        defaults (none: the pair is gsdit dit pairs' own)."""
+        default = PrepareConfig(self.pair)
+        changed = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name != "pair" and getattr(self, f.name) != getattr(default, f.name)
+        }
+        return {"prepare": changed} if changed else {}
 
     def settings(self) -> dict:
         """The JSON-able settings (with the D3D-PT weights file's size and time, so new weights redo)."""
-        d = asdict(self)
-        d["size"] = list(self.size) if self.size is not None else None
+        from gsdit.dit.pair_steps import options_record  # noqa: PLC0415 - the pair code, only here
+
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "pair"}
+        d["pair"] = options_record(self.pair)
         d["weights_file"] = _weights_stamp(self.weights)
         return d
 
@@ -93,13 +125,16 @@ def _weights_stamp(weights: str | None) -> list | None:
 
 def check_config(cfg: PrepareConfig) -> None:
     """What needs no file in ``cfg``, checked before any work (an :class:`InputError` naming the flag)."""
-    check_frames(cfg.frames, "--frames")
-    if cfg.size is not None:
-        check_size(cfg.size[0], cfg.size[1], "--size")
+    if not isinstance(cfg.pair, PairOptions):
+        raise InputError(f"PrepareConfig.pair must be a PairOptions, got {type(cfg.pair).__name__}")
+    check_pair_options(cfg.pair)
+    if cfg.pair.references is not None:
+        raise InputError(
+            "--references: gsdit prepare builds the field of frame 0's tracks; multi-reference pairs are "
+            "made by gsdit dit pairs --clips"
+        )
     if cfg.resize_mode not in RESIZE_MODES:
         raise InputError(f"--resize-mode must be one of {', '.join(RESIZE_MODES)}, got {cfg.resize_mode!r}")
-    if not (math.isfinite(cfg.median_depth) and cfg.median_depth > 0):
-        raise InputError(f"--median-depth must be a positive number of metres, got {cfg.median_depth}")
     if not 0 <= cfg.crf <= 51:
         raise InputError(f"--crf must be in 0..51, got {cfg.crf}")
     if cfg.init not in ("lk", "cotracker3"):
@@ -108,8 +143,13 @@ def check_config(cfg: PrepareConfig) -> None:
         raise InputError("--init cotracker3 goes with --init-weights PATH (and --init-weights with it)")
     if cfg.init_stride is not None and cfg.init_stride < 1:
         raise InputError(f"--init-stride must be >= 1, got {cfg.init_stride}")
-    if cfg.backend not in ("auto", "cpu", "torch", "gsplat"):
-        raise InputError(f"--backend must be auto, cpu, torch or gsplat, got {cfg.backend!r}")
+    if cfg.pair.tracker != "d3dpt" and cfg.extra_record().get("prepare", {}).keys() & {
+        "weights",
+        "init",
+        "init_weights",
+        "init_stride",
+    }:
+        raise InputError("--weights, --init, --init-weights, --init-stride are D3D-PT's: --tracker d3dpt")
 
 
 @dataclass(frozen=True)

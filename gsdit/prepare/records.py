@@ -3,16 +3,18 @@ of a rerun (which clips to skip).
 
 Layout of ``OUT``::
 
-    OUT/NAME/video.mp4, guidance.mp4, caption.txt   the pair (the GS-DiT layout; written all or nothing)
+    OUT/NAME/video.mp4, guidance.mp4, caption.txt, coverage.npz, pair.json
+                                     the pair (the layout of gsdit dit pairs; written all or nothing)
     OUT/.prepare/done/NAME.json      done record: written after the pair, atomically (gsdit.io.atomic)
     OUT/.prepare/failed/NAME.json    failure record: stage, reason (removed when the clip later succeeds)
     OUT/failures.jsonl               one line per clip that is failed now: {"clip", "stage", "reason", ...}
     OUT/summary.json                 the last run's summary (done / skipped / failed, clips/s per stage)
 
 A clip is *done* when its done record names the current settings key and the same input fingerprint and
-its pair folder holds the three files; a rerun skips it. A pair without a done record (a run killed between
-the two writes) is redone. A clip whose failure record has the current key and inputs is skipped as a
-known failure unless ``--retry-failed``; a changed input file (size or time) is tried again.
+its pair folder holds every pair file (:data:`PAIR_FILES`); a rerun skips it. A pair without a done record
+(a run killed between the two writes) is redone. A clip whose failure record has the current key and
+inputs is skipped as a known failure unless ``--retry-failed``; a changed input file (size or time) is
+tried again.
 ``.prepare`` starts with a dot, so readers of the pair layout (:func:`gsdit.dit.data.list_samples`) skip it.
 """
 
@@ -23,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gsdit.dit.pair_files import PAIR_FILES
 from gsdit.io.atomic import atomic_path
 
 __all__ = [
@@ -41,7 +44,6 @@ __all__ = [
 ]
 
 RECORDS_DIR = ".prepare"
-PAIR_FILES = ("video.mp4", "guidance.mp4", "caption.txt")
 
 
 def done_path(out: str | Path, name: str) -> Path:

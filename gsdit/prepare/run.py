@@ -67,7 +67,7 @@ def check_models(cfg: PrepareConfig, todo: list[dict]) -> bool:
     from gsdit.tracking.weights import weight_paths
 
     st, _ = weight_paths(default_weights() if cfg.weights is None else Path(cfg.weights))
-    if not st.is_file():
+    if cfg.pair.tracker == "d3dpt" and not st.is_file():
         raise InputError(f"--weights: D3D-PT weights not found: {st}")
     if cfg.init_weights is not None and not Path(cfg.init_weights).is_file():
         raise InputError(f"--init-weights not found: {cfg.init_weights}")
@@ -81,8 +81,8 @@ def check_models(cfg: PrepareConfig, todo: list[dict]) -> bool:
             n = sum(it.get("depth") is None for it in todo)
             reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             raise InputError(
-                f"--depth-model {cfg.depth_model}: cannot load it ({reason[:160]}); {n} clip(s) have no "
-                "depth file: give them depth files, or --depth-model DIR (a local transformers depth model)"
+                f"--depth {cfg.depth_model}: cannot load it ({reason[:160]}); {n} clip(s) have no "
+                "depth file: give them depth files, or --depth DIR (a local transformers depth model)"
             ) from None
     return need
 

@@ -1,35 +1,38 @@
-"""The per-clip stages of ``gsdit prepare``: thin functions over the pipeline's own loaders and builders.
+"""The per-clip stages of ``gsdit prepare``: the steps of :mod:`gsdit.dit.pair_steps`, the very functions
+:func:`gsdit.dit.pairs.build_clip_pair` (``gsdit dit pairs --clips``) runs, one stage each.
 
-A clip's *state* is a plain dict, the same with and without Ray::
+A clip's *state* is a plain dict, the same with and without Ray (:func:`to_state` / :func:`from_state` turn
+it into the steps' :class:`~gsdit.dit.pair_steps.PairClip` and back)::
 
     {"item":   the clip's item (gsdit.prepare.sources: name, video, depth, poses, caption, tar, ...),
      "meta":   JSON-able: name, caption, fps, clip_meta (load_clip's meta: frame indices, geometry, ...),
-               times {stage: seconds}, depth_from ("file" | model name),
+               times {stage: seconds}, depth_from, tracks_from, record (pair.json, after render),
      "arrays": numpy arrays, by stage (T frames of H×W):
                decode  → frames [T,H,W,3] uint8, K [3,3] float64, c2w [T,4,4] float64 (posed clips only)
-               depth   → depth [T,H,W] float32 metres, depth_completed [T,H,W] bool
+               depth   → depth [T,H,W] float32 metres, depth_completed [T,H,W] bool (when completed)
                track   → tracks_xy [T,H,W,2] float32 px, tracks_depth [T,H,W] float32 m,
-                         tracks_visible [T,H,W] bool (dense D3D-PT tracks of every pixel of frame 0)
-               render  → guidance [T,H,W,3] uint8 (depth and tracks are dropped: the pair needs neither)}
+                         tracks_visible [T,H,W] bool (dense tracks of every pixel of frame 0)
+               render  → guidance_rgb [T,H,W,3] float32 in [0,1], guidance_alpha [T,H,W] float32,
+                         guidance_depth [T,H,W] float32 (depth and tracks are dropped)}
 
 Stages, in order (each raises on a bad clip; :func:`run_stage` turns that into a :class:`StageFailure`):
 
 ======  =========================  ================================================================
-stage   function                   what
+stage   function                   step of :mod:`gsdit.dit.pair_steps`
 ======  =========================  ================================================================
-decode  :func:`decode`             ``load_clip`` (first ``frames`` frames, resize/crop to ``size``,
-                                   default K) + poses; exactly ``frames`` frames are required
-depth   :func:`depth_from_files`,  the clip's depth file registered with its frames, else the depth
-        :func:`depth_from_model`   model; completed (``gsdit.pipeline.source.with_depth``)
-track   :func:`track`              D3D-PT dense 3D tracks of frame 0 (``D3DPTPredictor.track``)
-field   :func:`field`              ``gsdit.field.from_tracks``: the pseudo 4D Gaussian field
-render  :func:`render`             the field along the clip's own cameras (``render_pair_guidance``)
-write   :func:`write`              the pair ``OUT/NAME/{video.mp4, guidance.mp4, caption.txt}``
-                                   (atomically), then the done record
+decode  :func:`decode`             ``decode_pair_clip`` (first ``frames`` frames at ``size``), poses
+depth   :func:`depth_from_files`,  ``add_depth_file`` (the clip's depth file, completed), else
+        :func:`depth_from_model`   ``add_model_depth`` (the depth model of ``--depth``)
+track   :func:`track`              ``track_frame0``: frame 0's dense tracks from ``--tracker``
+field   :func:`field`              ``pair_field``: frame 0 as the only reference of the field
+render  :func:`render`             ``render_pair`` + ``pair_record``
+write   :func:`write`              ``write_clip_pair``: ``OUT/NAME/{video.mp4, guidance.mp4,
+                                   caption.txt, coverage.npz, pair.json}`` (atomically), then the
+                                   done record
 ======  =========================  ================================================================
 
-:func:`run_local` runs them in sequence in this process: the single-process reference of the Ray engine
-(:mod:`gsdit.prepare.engine` runs exactly these functions, one Ray Data step each).
+:func:`run_local` runs them in sequence in this process (the Ray engine, :mod:`gsdit.prepare.engine`, runs
+exactly these functions, one Ray Data step each).
 """
 
 from __future__ import annotations
@@ -39,18 +42,26 @@ import os
 import tempfile
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from gsdit.core.tracks import Tracks
-from gsdit.dit.checks import check_size
+from gsdit.dit.pair_steps import (
+    PairClip,
+    PairField,
+    add_depth_file,
+    add_model_depth,
+    decode_pair_clip,
+    pair_field,
+    pair_record,
+    render_pair,
+    track_frame0,
+    write_clip_pair,
+)
 from gsdit.errors import InputError
-from gsdit.io.atomic import atomic_dir
+from gsdit.field import RenderedVideo
 from gsdit.io.clip import Clip
-from gsdit.io.video import load_clip, write_video
-from gsdit.pipeline.options import DepthOptions
-from gsdit.pipeline.source import with_depth, with_poses
+from gsdit.pipeline.source import with_poses
 from gsdit.prepare.config import PrepareConfig, StageResources, default_resources
 from gsdit.prepare.records import clear_failure, write_done
 
@@ -65,11 +76,11 @@ __all__ = [
     "field",
     "render",
     "write",
-    "write_pair",
     "load_depth_model",
     "load_tracker",
     "needs_depth_model",
-    "to_clip",
+    "from_state",
+    "to_state",
     "run_local",
 ]
 
@@ -171,10 +182,10 @@ def local_input(item: dict, role: str) -> Iterator[Path | None]:
 
 
 # ---------------------------------------------------------------------------------------------- state
-def to_clip(state: dict) -> Clip:
-    """The state as a checked :class:`~gsdit.io.clip.Clip` (frames, K, poses, depth where present)."""
+def from_state(state: dict) -> PairClip:
+    """The state as the pair steps' :class:`~gsdit.dit.pair_steps.PairClip` (clip, caption, tracks)."""
     a, m = state["arrays"], state["meta"]
-    return Clip(
+    clip = Clip(
         frames=a["frames"],
         fps=float(m["fps"]),
         K=a["K"],
@@ -184,73 +195,55 @@ def to_clip(state: dict) -> Clip:
         name=m["name"],
         meta=dict(m["clip_meta"]),
     )
+    tracks = None
+    if "tracks_xy" in a:
+        tracks = Tracks(xy=a["tracks_xy"], depth=a["tracks_depth"], visible=a["tracks_visible"], K=a["K"])
+    return PairClip(clip, m["caption"], tracks, m.get("tracks_from"), m.get("depth_from"))
 
 
-def _with_arrays(state: dict, drop: tuple[str, ...] = (), **arrays) -> dict:
-    kept = {k: v for k, v in state["arrays"].items() if k not in drop}
-    return {"item": state["item"], "meta": state["meta"], "arrays": {**kept, **arrays}}
+def to_state(state: dict, pc: PairClip, drop: tuple[str, ...] = (), **arrays) -> dict:
+    """``state`` with the arrays and provenance of ``pc`` (and ``arrays``), without those in ``drop``."""
+    c = pc.clip
+    got = {"frames": c.frames, "K": c.K}
+    for name, value in (("c2w", c.c2w), ("depth", c.depth), ("depth_completed", c.depth_completed)):
+        if value is not None:
+            got[name] = value
+    if pc.tracks is not None:
+        got.update(tracks_xy=pc.tracks.xy, tracks_depth=pc.tracks.depth, tracks_visible=pc.tracks.visible)
+    got.update(arrays)
+    meta = {**state["meta"], "depth_from": pc.depth_from, "tracks_from": pc.tracks_from}
+    return {"item": state["item"], "meta": meta, "arrays": {k: v for k, v in got.items() if k not in drop}}
 
 
 # ---------------------------------------------------------------------------------------------- stages
 def decode(item: dict, cfg: PrepareConfig) -> dict:
-    """item → state with ``frames``, ``K`` (and ``c2w``): the clip's first ``cfg.frames`` frames."""
+    """item → state with ``frames``, ``K`` (and ``c2w``): the clip's first ``frames`` frames."""
     with local_input(item, "video") as video:
         if not video.exists():
             raise InputError(f"video {video} does not exist")
-        clip = load_clip(
-            video, max_frames=cfg.frames, size=cfg.size, resize_mode=cfg.resize_mode, name=item["name"]
-        )
-    if clip.num_frames != cfg.frames:
-        raise InputError(
-            f"{item['name']}: has {clip.num_frames} frames, the pairs need {cfg.frames} (--frames)"
-        )
-    if cfg.size is None:
-        check_size(clip.height, clip.width, f"{item['name']}: frame size (pass --size)")
+        pc = decode_pair_clip(video, cfg.pair, item["name"], item.get("caption") or "", cfg.resize_mode)
     with local_input(item, "poses") as poses:
-        clip = with_poses(clip, poses)
-    clip_meta = dict(clip.meta)
+        pc = replace(pc, clip=with_poses(pc.clip, poses))
+    clip_meta = dict(pc.clip.meta)
     if item.get("tar"):
         clip_meta["source"] = f"{item['tar']}:{item['video']}"
-    arrays = {"frames": clip.frames, "K": clip.K}
-    if clip.c2w is not None:
-        arrays["c2w"] = clip.c2w
-    meta = {
-        "name": item["name"],
-        "caption": item.get("caption") or "",
-        "fps": float(clip.fps),
-        "clip_meta": clip_meta,
-        "times": {},
-    }
-    return {"item": item, "meta": meta, "arrays": arrays}
-
-
-def _depth_options(cfg: PrepareConfig, depth: str | None) -> DepthOptions:
-    return DepthOptions(depth=depth, median_depth=cfg.median_depth, complete_depth=cfg.complete_depth)
-
-
-def _set_depth(state: dict, clip: Clip, source: str) -> dict:
-    completed = clip.depth_completed
-    if completed is None:
-        completed = np.zeros(clip.depth.shape, bool)
-    state["meta"]["depth_from"] = source
-    return _with_arrays(state, depth=clip.depth, depth_completed=completed)
+    meta = {"name": item["name"], "caption": pc.caption, "fps": float(pc.clip.fps), "clip_meta": clip_meta}
+    return to_state({"item": item, "meta": {**meta, "times": {}}}, pc)
 
 
 def depth_from_files(state: dict, cfg: PrepareConfig) -> dict:
-    """+ ``depth`` from the clip's depth file (registered with the clip's frames); unchanged without one."""
+    """+ ``depth`` from the clip's depth file (registered with the clip's frames), completed."""
     with local_input(state["item"], "depth") as path:
-        if path is None:
-            return state
-        if not path.exists():
+        if path is not None and not path.exists():
             raise InputError(f"depth file {path} does not exist")
-        clip = with_depth(to_clip(state), _depth_options(cfg, str(path)), progress=False)
-    return _set_depth(state, clip, "file")
+        pc = add_depth_file(from_state(state), cfg.pair, path)
+    return to_state(state, pc)
 
 
 def needs_depth_model(state_or_item: dict) -> bool:
     """Whether a clip (its item, or a state after :func:`depth_from_files`) still needs the depth model."""
     if "arrays" in state_or_item:
-        return "depth" not in state_or_item["arrays"]
+        return "depth" not in state_or_item["arrays"] and "tracks_xy" not in state_or_item["arrays"]
     return state_or_item.get("depth") is None
 
 
@@ -259,56 +252,40 @@ def depth_from_model(state: dict, cfg: PrepareConfig, model, threads: int | None
     if not needs_depth_model(state):
         return state
     with torch_threads(threads):
-        clip = with_depth(to_clip(state), _depth_options(cfg, None), progress=False, model=model)
-    return _set_depth(state, clip, cfg.depth_model)
+        pc = add_model_depth(from_state(state), cfg.pair, model)
+    return to_state(state, pc)
 
 
-def track(state: dict, cfg: PrepareConfig, tracker, threads: int | None = None) -> dict:
-    """+ dense 3D tracks of every pixel of frame 0 (``tracker``: a D3DPTPredictor)."""
-    a = state["arrays"]
-    if "depth" not in a:
-        raise InputError("no depth to track with")
+def track(state: dict, cfg: PrepareConfig, tracker: dict, threads: int | None = None) -> dict:
+    """+ frame 0's dense tracks (``tracker``: the tracker's options, :func:`load_tracker`)."""
     with torch_threads(threads):
-        tr = tracker.track(a["frames"], a["depth"], a["K"], query_frame=0)
-    return _with_arrays(state, tracks_xy=tr.xy, tracks_depth=tr.depth, tracks_visible=tr.visible)
+        pc = track_frame0(from_state(state), cfg.pair, **tracker)
+    return to_state(state, pc)
 
 
-def field(state: dict, cfg: PrepareConfig):
-    """The pseudo 4D Gaussian field of the tracks (colours from frame 0): a PseudoGaussianField."""
-    from gsdit.field import from_tracks
-
-    a = state["arrays"]
-    tr = Tracks(
-        xy=a["tracks_xy"], depth=a["tracks_depth"], visible=a["tracks_visible"], query_frame=0, K=a["K"]
-    )
-    return from_tracks(tr, a["frames"], K=a["K"], keep_occluded=cfg.keep_occluded)
+def field(state: dict, cfg: PrepareConfig) -> PairField:
+    """The pseudo 4D Gaussian field of the pair (:func:`~gsdit.dit.pair_steps.pair_field`)."""
+    return pair_field(from_state(state), cfg.pair)
 
 
-def render(state: dict, cfg: PrepareConfig, fld) -> dict:
-    """+ ``guidance``: ``fld`` rendered along the clip's own cameras; depth and tracks dropped."""
-    from gsdit.dit.pairs import render_pair_guidance
-
-    guidance = render_pair_guidance(fld, state["arrays"]["frames"].shape[0], cfg.backend)
+def render(state: dict, cfg: PrepareConfig, pf: PairField) -> dict:
+    """+ the guidance render and the pair's ``pair.json`` record; depth and tracks dropped."""
+    pc = from_state(state)
+    video = render_pair(pf, pc, cfg.pair)
+    record = pair_record(state["meta"]["name"], pc, pf, video, cfg.pair, cfg.extra_record())
+    state = {**state, "meta": {**state["meta"], "record": record}}
     drop = ("depth", "depth_completed", "tracks_xy", "tracks_depth", "tracks_visible")
-    return _with_arrays(state, drop=drop, guidance=np.ascontiguousarray(guidance))
-
-
-def write_pair(
-    folder: Path, video: np.ndarray, guidance: np.ndarray, caption: str, fps: float, crf: int
-) -> Path:
-    """``folder/{video.mp4, guidance.mp4, caption.txt}`` (the GS-DiT pair layout), all or nothing."""
-    with atomic_dir(folder) as tmp:
-        write_video(tmp / "video.mp4", video, fps, crf=crf)
-        write_video(tmp / "guidance.mp4", guidance, fps, crf=crf)
-        (tmp / "caption.txt").write_text(caption + "\n")
-    return folder
+    return to_state(
+        state, pc, drop, guidance_rgb=video.rgb, guidance_alpha=video.alpha, guidance_depth=video.depth
+    )
 
 
 def write(state: dict, cfg: PrepareConfig, out: str | Path, key: str | None = None) -> dict:
     """Write the pair to ``out/NAME/``, then its done record (``out/.prepare/done/NAME.json``); returns it."""
     out, m, a = Path(out), state["meta"], state["arrays"]
     t0 = time.perf_counter()
-    write_pair(out / m["name"], a["frames"], a["guidance"], m["caption"], m["fps"], cfg.crf)
+    video = RenderedVideo(rgb=a["guidance_rgb"], alpha=a["guidance_alpha"], depth=a["guidance_depth"])
+    write_clip_pair(out, m["name"], from_state(state), video, m["record"], crf=cfg.crf)
     times = {**m.get("times", {}), "write": time.perf_counter() - t0}
     record = {
         "clip": m["name"],
@@ -329,19 +306,25 @@ def write(state: dict, cfg: PrepareConfig, out: str | Path, key: str | None = No
 
 # ---------------------------------------------------------------------------------------------- models
 def load_depth_model(cfg: PrepareConfig, device: str = "cpu"):
-    """The depth model of ``cfg`` (a transformers model folder or hub id) on ``device``."""
-    from gsdit.depth import DepthModel
+    """The depth model of ``cfg`` (``--depth``: a transformers model folder or hub id) on ``device``."""
+    from gsdit.dit.pairs import load_pair_depth_model
 
-    return DepthModel.from_pretrained(cfg.depth_model, device=device)
+    return load_pair_depth_model(cfg.pair, device=device)
 
 
-def load_tracker(cfg: PrepareConfig, device: str = "cpu"):
-    """D3D-PT (``cfg.weights``, default the shipped weights) on ``device``."""
+def load_tracker(cfg: PrepareConfig, device: str = "cpu") -> dict:
+    """The options of ``--tracker`` on ``device`` (for :func:`track`): D3D-PT's weights (``cfg.weights``,
+    default the shipped ones) and CoTracker3 initialisation are loaded here once (cached for every clip)."""
+    options = cfg.tracker_options()
+    if cfg.pair.tracker != "d3dpt":
+        return options
     from gsdit.tracking.predictor import D3DPTPredictor
 
-    return D3DPTPredictor.from_pretrained(
-        cfg.weights, device=device, init=cfg.init, init_weights=cfg.init_weights, init_stride=cfg.init_stride
-    )
+    init = {k: v for k, v in options.items() if k != "weights"}
+    pred = D3DPTPredictor.from_pretrained(cfg.weights, device=device, **init)
+    if pred.cotracker is not None:
+        options["init_weights"] = pred.cotracker  # the loaded network, not the checkpoint again per clip
+    return {**options, "device": device}
 
 
 # ---------------------------------------------------------------------------------------------- local

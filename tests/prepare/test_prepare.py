@@ -1,4 +1,5 @@
-"""``gsdit prepare`` on Ray Data, end to end: fault isolation, identity with the single-process path, resume.
+"""``gsdit prepare`` on Ray Data, end to end: fault isolation, identity with the single-process path
+(``gsdit dit pairs --clips``' build_clip_pair), resume.
 
 Two tests, each a few Ray Data runs over 9-frame 32×48 clips (D3D-PT on the CPU is the slow stage). The
 resume test runs the CLI in subprocesses (each starts its own embedded Ray) and kills the first one; it
@@ -22,8 +23,11 @@ from harness import snapshot
 from paths import REPO
 from prepare_corpus import ARGS, FRAMES, H, W, seven_clips, synthetic_clip
 
+from gsdit.dit.pair_files import PAIR_FILES, read_coverage
+from gsdit.dit.pair_options import PairOptions
+from gsdit.dit.pairs import build_clip_pair
 from gsdit.io.video import read_video
-from gsdit.prepare import PrepareConfig, discover, run_local
+from gsdit.prepare.stages import torch_threads
 
 pytestmark = pytest.mark.slow
 
@@ -125,6 +129,7 @@ def test_prepare_resumes_after_sigkill(tmp_path):
         video, _ = read_video(out / name / "video.mp4")
         guidance, _ = read_video(out / name / "guidance.mp4")
         assert video.shape == guidance.shape == (FRAMES, H, W, 3)
+        assert sorted(p.name for p in (out / name).iterdir()) == sorted(PAIR_FILES)
     assert (out / "failures.jsonl").read_text() == ""
 
     tree = snapshot(tmp_path)
@@ -134,17 +139,35 @@ def test_prepare_resumes_after_sigkill(tmp_path):
     assert snapshot(tmp_path) == tree
 
 
-def test_prepare_seven_clips_like_the_local_path(ray_local, tmp_path, capsys):
-    """7 clips → 5 pairs, 2 failures (decode, depth shape) with reasons, exit code 1; every pair equals the
-    single-process path's (run_local) on the decoded arrays; a rerun does nothing and says so.
+def _single_process_pair(src: Path, ref: Path, opts, depth_model=None) -> Path:
+    """The pair of clip folder ``src`` by ``gsdit dit pairs --clips``' own function (build_clip_pair), with
+    torch on one thread as prepare's model stages run it (``--stage`` cpus=1)."""
+    with torch_threads(1):
+        build_clip_pair(src, ref, opts, depth_model=depth_model)
+    return ref / src.name
 
-    The pairs are written losslessly here (``--crf 0``): at lossy settings our libx264 may encode the same
-    frames of such tiny clips (32×48) into different bitstreams from one call to the next (seen in a few of
-    100 encodes at 32×48 and 64×96, in the same process too), so only lossless files are a function of the
-    arrays the pipeline computed, which is what this compares."""
-    src, out, ref = tmp_path / "src", tmp_path / "out", tmp_path / "local"
+
+def _assert_same_pair(a: Path, b: Path) -> None:
+    """Two pair folders hold the same files, equal when decoded (≤ 1e-6), the same coverage and record; the
+    files are byte-identical too (deterministic x264)."""
+    assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir()) == sorted(PAIR_FILES)
+    for f in ("video.mp4", "guidance.mp4"):
+        (va, fps_a), (vb, fps_b) = read_video(a / f), read_video(b / f)
+        assert va.shape == vb.shape == (FRAMES, H, W, 3) and fps_a == fps_b == 8
+        assert np.abs(va.astype(np.float64) - vb.astype(np.float64)).max() <= 1e-6, (a.name, f)
+    assert np.array_equal(read_coverage(a), read_coverage(b))
+    assert json.loads((a / "pair.json").read_text()) == json.loads((b / "pair.json").read_text())
+    for f in PAIR_FILES:
+        assert (a / f).read_bytes() == (b / f).read_bytes(), (a.name, f)
+
+
+def test_prepare_seven_clips_like_the_single_process_path(ray_local, tmp_path, capsys):
+    """7 clips → 5 pairs, 2 failures (decode, depth shape) with reasons, exit code 1; every pair is the one
+    ``gsdit dit pairs --clips`` makes of that clip (build_clip_pair, the same options): the same files,
+    equal decoded, the same coverage; a rerun does nothing and says so."""
+    src, out, ref = tmp_path / "src", tmp_path / "out", tmp_path / "single"
     good = seven_clips(src)
-    argv = ["prepare", src, "--out", out, *ARGS, "--crf", "0"]
+    argv = ["prepare", src, "--out", out, *ARGS]
     code, _, err = run(argv, capsys)
     assert code == 1, err
 
@@ -158,21 +181,18 @@ def test_prepare_seven_clips_like_the_local_path(ray_local, tmp_path, capsys):
     assert (summary["total"], summary["done"], summary["skipped"], summary["failed"]) == (7, 5, 0, 2)
     assert summary["stages"]["track"]["clips"] == 5 and summary["stages"]["render"]["clips"] == 5
 
-    cfg = PrepareConfig(frames=FRAMES, size=(H, W), crf=0)
-    items = {it["name"]: it for it in discover(src)}
+    opts = PairOptions(frames=FRAMES, size=f"{H}x{W}")
     for name in good:
-        run_local(items[name], cfg, ref)
+        _assert_same_pair(out / name, _single_process_pair(src / name, ref, opts))
         source, _ = read_video(src / name / "video.mp4")
-        for f in ("video.mp4", "guidance.mp4"):
-            a, fps_a = read_video(out / name / f)
-            b, fps_b = read_video(ref / name / f)
-            assert a.shape == (FRAMES, H, W, 3) and fps_a == fps_b == 8
-            assert np.abs(a.astype(np.float64) - b.astype(np.float64)).max() <= 1e-6, (name, f)
         video, guidance = read_video(out / name / "video.mp4")[0], read_video(out / name / "guidance.mp4")[0]
         assert np.abs(video.astype(float) - source).mean() < 8  # the clip, re-encoded once
         assert np.abs(guidance[0].astype(float) - video[0]).mean() < 5  # frame 0's field re-renders frame 0
         assert np.abs(guidance[1:].astype(float) - video[1:]).mean() > 5  # later frames: carried along tracks
         assert (out / name / "caption.txt").read_text() == f"synthetic scene {good.index(name)}\n"
+        record = json.loads((out / name / "pair.json").read_text())
+        assert record["field"] == {**record["field"], "references": [0], "tracks": "d3dpt"}
+        assert record["depth"]["source"] == "depth.npy" and "prepare" not in record
 
     tree = snapshot(out)
     code, _, err = run(argv, capsys)
@@ -180,10 +200,10 @@ def test_prepare_seven_clips_like_the_local_path(ray_local, tmp_path, capsys):
     assert snapshot(out) == tree
 
 
-def test_prepare_depth_model_actor_like_the_local_path(ray_local, tmp_path, capsys):
+def test_prepare_depth_model_actor_like_the_single_process_path(ray_local, tmp_path, capsys):
     """Clips without depth files get depth from the depth model's actor pool (batched, 2 clips a call):
-    the pairs equal run_local's with the same model; the done records say where depth came from; --cache
-    then encodes the pairs (tiny random VAE and T5) into a latent cache."""
+    the pairs are build_clip_pair's with the same model (the same files); the records say where depth came
+    from; --cache then encodes the pairs (tiny random VAE and T5) into a latent cache."""
     from prepare_corpus import tiny_depth_model
 
     from gsdit.depth import DepthModel
@@ -191,7 +211,7 @@ def test_prepare_depth_model_actor_like_the_local_path(ray_local, tmp_path, caps
     from gsdit.dit.tiny import TinySpec, save_tiny_base
 
     model_dir = tiny_depth_model(tmp_path / "tiny-da")
-    src, out, ref = tmp_path / "src", tmp_path / "out", tmp_path / "local"
+    src, out, ref = tmp_path / "src", tmp_path / "out", tmp_path / "single"
     for i in range(2):
         synthetic_clip(src / f"nodepth{i}", 600 + i)
         (src / f"nodepth{i}" / "depth.npy").unlink()
@@ -201,9 +221,7 @@ def test_prepare_depth_model_actor_like_the_local_path(ray_local, tmp_path, caps
         "--out",
         out,
         *ARGS,
-        "--crf",
-        "0",
-        "--depth-model",
+        "--depth",
         model_dir,
         "--stage",
         "depth:batch=2",
@@ -218,13 +236,10 @@ def test_prepare_depth_model_actor_like_the_local_path(ray_local, tmp_path, caps
     assert [s["name"] for s in manifest["samples"]] == ["nodepth0", "nodepth1"] and manifest[
         "latent_frames"
     ] == 3
-    cfg = PrepareConfig(frames=FRAMES, size=(H, W), crf=0, depth_model=str(model_dir))
     model = DepthModel.from_pretrained(model_dir)
-    for item in discover(src):
-        run_local(item, cfg, ref, depth_model=model)
-        assert json.loads((out / ".prepare" / "done" / f"{item['name']}.json").read_text())[
-            "depth_from"
-        ] == str(model_dir)
-        for f in ("video.mp4", "guidance.mp4"):
-            a, b = read_video(out / item["name"] / f)[0], read_video(ref / item["name"] / f)[0]
-            assert np.abs(a.astype(np.float64) - b.astype(np.float64)).max() <= 1e-6
+    opts = PairOptions(frames=FRAMES, size=f"{H}x{W}", depth=str(model_dir))
+    for name in ("nodepth0", "nodepth1"):
+        _assert_same_pair(out / name, _single_process_pair(src / name, ref, opts, depth_model=model))
+        record = json.loads((out / name / "pair.json").read_text())
+        done = json.loads((out / ".prepare" / "done" / f"{name}.json").read_text())
+        assert record["depth"]["source"] == done["depth_from"] == f"model {model.name}"

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from prepare_corpus import FRAMES, H, W, synthetic_clip
 
+from gsdit.dit.pair_options import PairOptions
 from gsdit.errors import InputError
 from gsdit.io.video import read_video
 from gsdit.prepare import PrepareConfig, StageFailure, discover, parse_stage_options, plan_run, run_local
@@ -123,15 +124,15 @@ def test_shard_clip_makes_the_folder_clips_pair(tmp_path):
             "scene.txt": b"a room",
         },
     )
-    cfg = PrepareConfig(frames=FRAMES, size=(H, W), crf=0)
+    cfg = PrepareConfig(PairOptions(frames=FRAMES, size=f"{H}x{W}"))
     [from_folder] = discover(tmp_path / "src")
     [from_shard] = discover(tmp_path / "s.tar")
     rec_a = run_local(from_folder, cfg, tmp_path / "a")
     rec_b = run_local(from_shard, cfg, tmp_path / "b")
-    assert (
-        rec_b["source"] == f"{tmp_path / 's.tar'}:scene.mp4"
-        and rec_a["depth_from"] == rec_b["depth_from"] == "file"
-    )
+    assert rec_b["source"] == f"{tmp_path / 's.tar'}:scene.mp4" and (
+        rec_a["depth_from"],
+        rec_b["depth_from"],
+    ) == ("depth.npy", "scene.depth.npy")
     for f in ("video.mp4", "guidance.mp4"):
         a, _ = read_video(tmp_path / "a" / "scene" / f)
         b, _ = read_video(tmp_path / "b" / "scene" / f)
@@ -143,6 +144,11 @@ def test_shard_clip_makes_the_folder_clips_pair(tmp_path):
     out = tmp_path / "a"
     assert [it["name"] for it in plan_run([from_folder], out, key).done] == ["scene"]
     assert plan_run([from_folder], out, cfg.with_(crf=1).key()).todo == [from_folder]
+    assert plan_run([from_folder], out, cfg.with_(pair=PairOptions(frames=FRAMES, size=f"{H}x{W}",
+                    drop_occluded=True)).key()).todo == [from_folder]  # fmt: skip
+    # settings only prepare has are recorded in pair.json when they are not gsdit dit pairs' own
+    assert cfg.extra_record() == {} and cfg.with_(crf=0).extra_record() == {"prepare": {"crf": 0}}
+    assert json.loads((out / "scene" / "pair.json").read_text())["options"]["frames"] == FRAMES
     assert plan_run([{**from_folder, "inputs": "changed"}], out, key).todo
     (out / "scene" / "guidance.mp4").rename(out / "guidance.mp4")
     assert plan_run([from_folder], out, key).todo == [from_folder]  # the pair is incomplete
@@ -161,12 +167,11 @@ def test_stage_failures_and_rows(tmp_path):
     synthetic_clip(folder, 501)
     [item] = discover(tmp_path / "src")
     with pytest.raises(StageFailure) as e:
-        run_local(item, PrepareConfig(frames=17, size=(H, W)), tmp_path / "out")
-    assert e.value.stage == "decode" and "has 9 frames, the pairs need 17" in e.value.reason
+        run_local(item, PrepareConfig(PairOptions(frames=17, size=f"{H}x{W}")), tmp_path / "out")
+    assert e.value.stage == "decode" and "has 9 frames, GS-DiT pairs need 17" in e.value.reason
     with pytest.raises(StageFailure) as e:
-        run_local(
-            {**item, "depth": str(tmp_path / "gone.npy")}, PrepareConfig(frames=9, size=(H, W)), tmp_path
-        )
+        cfg = PrepareConfig(PairOptions(frames=9, size=f"{H}x{W}"))
+        run_local({**item, "depth": str(tmp_path / "gone.npy")}, cfg, tmp_path)
     assert e.value.stage == "depth" and "gone.npy" in e.value.reason
     assert not (tmp_path / "out").exists()
 

@@ -134,6 +134,9 @@ def test_output_is_the_source(tmp_path, capsys):
         (["--stage", "render:batch=2"], "batch is for the model stages"),
         (["--num-cpus", "0"], "--num-cpus"),
         (["--weights", "/nonexistent/w.safetensors"], "--weights"),
+        (["--references", "3"], "multi-reference pairs are made by gsdit dit pairs"),
+        (["--depth", "a/b", "--depth-model", "c/d"], "former name of --depth"),
+        (["--tracker", "dis", "--init-stride", "2"], "--tracker d3dpt"),
     ],
 )
 def test_options_refused(tmp_path, capsys, extra, needle):
@@ -147,8 +150,8 @@ def test_options_depth_model_missing(tmp_path, capsys):
     src = tmp_path / "src"
     _clip(src)
     (src / "a" / "depth.npy").unlink()
-    argv = _prepare(src, tmp_path / "out", "--depth-model", str(tmp_path / "no-model"))
-    assert_refused(argv, tmp_path, capsys, "--depth-model", "1 clip(s) have no depth file")
+    argv = _prepare(src, tmp_path / "out", "--depth", str(tmp_path / "no-model"))
+    assert_refused(argv, tmp_path, capsys, "--depth", "1 clip(s) have no depth file")
 
 
 def test_options_cache_without_model(tmp_path, capsys):
