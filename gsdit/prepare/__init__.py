@@ -1,8 +1,9 @@
 """``gsdit prepare``: GS-DiT training pairs for a whole corpus, on Ray Data (resumable, fault-isolated).
 
+    from gsdit.dit.pair_options import PairOptions
     from gsdit.prepare import PrepareConfig, prepare, discover, run_local
 
-    result = prepare("clips/", "pairs/", PrepareConfig(frames=49, size=(320, 512)))   # embedded Ray
+    result = prepare("clips/", "pairs/", PrepareConfig(PairOptions(frames=49, size="320x512"))) # embedded Ray
     result = prepare("manifest.jsonl", "/shared/pairs", address="auto", stages=["track:gpus=1"])
 
 Modules: :mod:`~gsdit.prepare.sources` (SOURCE → clip items), :mod:`~gsdit.prepare.stages` (the per-clip
