@@ -5,6 +5,11 @@
 preset: paper
 base_model: THUDM/CogVideoX-2b  # CogVideoX base / GS-DiT checkpoint; None: tiny random
 tiny_num_layers: 2  # transformer blocks of the tiny random model (only when base_model is None)
+tiny_num_heads: 4  # attention heads of the tiny random transformer (only when base_model is None)
+tiny_head_dim: 8  # channels per head of the tiny random transformer (only when base_model is None)
+tiny_time_embed_dim: 16  # timestep embedding width of the tiny transformer (base_model None)
+vae_path: null  # AutoencoderKLCogVideoX folder for the tiny base (base_model None); None: random
+latent_scaling: null  # VAE scaling_factor set in the tiny base; None: 1/std of data (vae_path)
 data_dir: null  # samples NAME/{video.mp4,guidance.mp4,caption.txt}; None: toy set (tiny only)
 cache_dir: null  # latent/T5 cache from prepare_dataset (made if missing); None: RUN/cache
 synthetic_samples: 8  # clips in the synthetic toy set (only when data_dir is None)

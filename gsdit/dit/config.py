@@ -1,6 +1,7 @@
 """Training configuration of GS-DiT: one dataclass with documented fields, presets by name, overrides.
 
-``load_config("paper")`` / ``load_config("tiny-cpu")`` return a preset; ``load_config("run.yaml")`` reads a
+``load_config("paper")`` / ``load_config("tiny-cpu")`` / ``load_config("small-cpu")`` return a preset;
+``load_config("run.yaml")`` reads a
 YAML or JSON file whose optional ``preset:`` key names the preset its other keys override;
 ``overrides={"learning_rate": "1e-4"}`` (values may be strings, as from a command line) is applied last.
 The comment after each field is its one-line help (``field_help()`` returns them for a CLI).
@@ -49,6 +50,15 @@ class TrainConfig:
     # --- model
     base_model: str | None = "THUDM/CogVideoX-2b"  # CogVideoX base / GS-DiT checkpoint; None: tiny random
     tiny_num_layers: int = 2  # transformer blocks of the tiny random model (only when base_model is None)
+    tiny_num_heads: int = 4  # attention heads of the tiny random transformer (only when base_model is None)
+    tiny_head_dim: int = 8  # channels per head of the tiny random transformer (only when base_model is None)
+    tiny_time_embed_dim: int = 16  # timestep embedding width of the tiny transformer (base_model None)
+    vae_path: str | None = (
+        None  # AutoencoderKLCogVideoX folder for the tiny base (base_model None); None: random
+    )
+    latent_scaling: float | None = (
+        None  # VAE scaling_factor set in the tiny base; None: 1/std of data (vae_path)
+    )
     # --- data
     data_dir: str | None = (
         None  # samples NAME/{video.mp4,guidance.mp4,caption.txt}; None: toy set (tiny only)
@@ -127,6 +137,39 @@ PRESETS: dict[str, dict] = {
         checkpoints_total_limit=2,
         log_every=1,
         sample_steps=10,
+        seed=0,
+    ),
+    # A small GS-DiT trained on a 2-core CPU: the trained small VAE (×4 spatial, ×4 temporal, 16 latent
+    # channels), the tiny random T5 (text is not the point), a 4-block transformer; 64×96, 17 frames.
+    # Data: synthetic own-camera + novel-view pairs (benchmarks/dit_small_data.py), given as data_dir.
+    "small-cpu": dict(
+        preset_name="small-cpu",
+        base_model=None,
+        tiny_num_layers=4,
+        tiny_num_heads=4,
+        tiny_head_dim=32,
+        tiny_time_embed_dim=128,
+        vae_path="weights/gsdit-vae-cpu-small",
+        height=64,
+        width=96,
+        num_frames=17,
+        sample_posterior=False,
+        train_batch_size=8,
+        max_train_steps=3000,
+        learning_rate=1e-3,
+        lr_scheduler="cosine",
+        lr_warmup_steps=100,
+        adam_beta2=0.99,
+        adam_weight_decay=0.0,
+        mixed_precision="no",
+        gradient_checkpointing=False,
+        ema=True,
+        ema_decay=0.995,
+        caption_dropout=0.1,
+        checkpointing_steps=100,
+        checkpoints_total_limit=2,
+        log_every=5,
+        sample_steps=20,
         seed=0,
     ),
 }
@@ -241,6 +284,9 @@ CHOICES: dict[str, tuple[str, ...]] = {
 }
 _POSITIVE_INTS = (
     "tiny_num_layers",
+    "tiny_num_heads",
+    "tiny_head_dim",
+    "tiny_time_embed_dim",
     "synthetic_samples",
     "mask_cell",
     "grid_cell",
@@ -294,7 +340,9 @@ def validate(cfg: TrainConfig) -> None:
         ok = math.isfinite(v) and (lo <= v if lo_in else lo < v) and (v <= hi if hi_in else v < hi)
         if not ok:
             raise InputError(f"{name} must be a finite number in {_interval(lo, hi, lo_in, hi_in)}, got {v}")
-    for name in ("output_dir", "base_model", "data_dir", "cache_dir", "resume"):
+    if cfg.latent_scaling is not None and not (math.isfinite(cfg.latent_scaling) and cfg.latent_scaling > 0):
+        raise InputError(f"latent_scaling must be a finite number > 0 or None, got {cfg.latent_scaling}")
+    for name in ("output_dir", "base_model", "data_dir", "cache_dir", "resume", "vae_path"):
         v = getattr(cfg, name)
         if v is not None and (not v.strip() or "\0" in v):
             raise InputError(f"{name} must be a non-empty path, got {v!r}")

@@ -87,26 +87,36 @@ def tiny_tokenizer(max_length: int = 16):
     return tok
 
 
-def tiny_components(spec: TinySpec = TinySpec(), seed: int = 0) -> dict:
-    """Tiny base CogVideoX components (transformer not widened), deterministic in ``seed``."""
+def tiny_components(spec: TinySpec = TinySpec(), seed: int = 0, vae=None) -> dict:
+    """Tiny base CogVideoX components (transformer not widened), deterministic in ``seed``.
+
+    ``vae``: an ``AutoencoderKLCogVideoX`` to use instead of the tiny random one (e.g. a trained small VAE);
+    its ``latent_channels`` must equal ``spec.latent_channels``.
+    """
     from diffusers import AutoencoderKLCogVideoX, CogVideoXDDIMScheduler, CogVideoXTransformer3DModel
     from transformers import T5Config, T5EncoderModel
 
     tokenizer = tiny_tokenizer(spec.max_text_len)
     torch.manual_seed(seed)
     n_blocks = len(spec.vae_block_channels)
-    vae = AutoencoderKLCogVideoX(
-        in_channels=3,
-        out_channels=3,
-        down_block_types=("CogVideoXDownBlock3D",) * n_blocks,
-        up_block_types=("CogVideoXUpBlock3D",) * n_blocks,
-        block_out_channels=spec.vae_block_channels,
-        latent_channels=spec.latent_channels,
-        layers_per_block=1,
-        norm_num_groups=2,
-        temporal_compression_ratio=4,
-        sample_height=spec.sample_height * 8,
-        sample_width=spec.sample_width * 8,
+    if vae is not None and int(vae.config.latent_channels) != spec.latent_channels:
+        raise ValueError(f"vae has {vae.config.latent_channels} latent channels, spec {spec.latent_channels}")
+    vae = (
+        vae
+        if vae is not None
+        else AutoencoderKLCogVideoX(
+            in_channels=3,
+            out_channels=3,
+            down_block_types=("CogVideoXDownBlock3D",) * n_blocks,
+            up_block_types=("CogVideoXUpBlock3D",) * n_blocks,
+            block_out_channels=spec.vae_block_channels,
+            latent_channels=spec.latent_channels,
+            layers_per_block=1,
+            norm_num_groups=2,
+            temporal_compression_ratio=4,
+            sample_height=spec.sample_height * 8,
+            sample_width=spec.sample_width * 8,
+        )
     )
     torch.manual_seed(seed + 1)
     t5_config = T5Config(
@@ -147,13 +157,14 @@ def tiny_components(spec: TinySpec = TinySpec(), seed: int = 0) -> dict:
     )
 
 
-def save_tiny_base(out_dir: str | Path, spec: TinySpec = TinySpec(), seed: int = 0) -> Path:
-    """Save tiny base components as a diffusers ``CogVideoXPipeline`` directory (a real base's layout)."""
+def save_tiny_base(out_dir: str | Path, spec: TinySpec = TinySpec(), seed: int = 0, vae=None) -> Path:
+    """Save tiny base components as a diffusers ``CogVideoXPipeline`` directory (a real base's layout);
+    ``vae`` as in :func:`tiny_components`."""
     from diffusers import CogVideoXPipeline
 
     out_dir = Path(out_dir)
     with atomic_dir(out_dir) as tmp:
-        CogVideoXPipeline(**tiny_components(spec, seed)).save_pretrained(tmp)
+        CogVideoXPipeline(**tiny_components(spec, seed, vae)).save_pretrained(tmp)
         (tmp / "tiny_spec.json").write_text(_spec_json(spec))
     return out_dir
 

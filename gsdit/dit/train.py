@@ -14,7 +14,7 @@ embedding c (the empty prompt with probability ``caption_dropout``), loss of the
 Run folder::
 
     RUN/config.yaml                       the resolved TrainConfig
-    RUN/base/                             tiny random base (only when base_model is None)
+    RUN/base/                             tiny random base or vae_path's VAE + tiny parts (base_model None)
     RUN/data/                             synthetic toy samples (only when no data is given)
     RUN/cache/                            prepare_dataset output (unless cache_dir is given)
     RUN/checkpoints/checkpoint-0000100/   accelerate state (model safetensors, optimiser, LR scheduler, RNG;
@@ -62,7 +62,7 @@ from gsdit.dit.model import (
     rotary_embeddings,
     temporal_padding,
 )
-from gsdit.dit.tiny import TinySpec, save_tiny_base
+from gsdit.dit.small_base import save_run_base
 from gsdit.dit.train_data import check_cache, check_inputs, prepare_data
 from gsdit.dit.train_export import components_source, export_final, final_eval, final_sample, load_scheduler
 from gsdit.dit.train_state import (
@@ -156,13 +156,7 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     if cfg.base_model is None:
         base = str(run / "base")
         if accelerator.is_main_process and not (run / "base" / "model_index.json").is_file():
-            spec = TinySpec(
-                num_layers=cfg.tiny_num_layers,
-                sample_height=cfg.height // 8,
-                sample_width=cfg.width // 8,
-                sample_frames=cfg.num_frames,
-            )
-            save_tiny_base(run / "base", spec, seed=cfg.seed)
+            save_run_base(cfg, run / "base")
         accelerator.wait_for_everyone()
     else:
         base = cfg.base_model
@@ -249,7 +243,7 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
     pred_type = scheduler.config.prediction_type
     scaling = float(dataset.manifest["scaling_factor"])
     empty = dataset.empty_prompt_embeds.to(device)
-    lat_t, lat_h, lat_w = (dataset.manifest["latent_frames"], cfg.height // 8, cfg.width // 8)
+    lat_t, lat_h, lat_w = dataset[0]["posterior"].shape[0], *dataset[0]["posterior"].shape[-2:]
     n_pad = temporal_padding(tcfg, lat_t)  # CogVideoX 1.5: repeat the first latent frame so p_t divides T
     rotary = rotary_embeddings(tcfg, n_pad + lat_t, lat_h, lat_w, device=device)
     use_ofs = bool(getattr(tcfg, "ofs_embed_dim", None))

@@ -16,6 +16,7 @@ import torch
 from gsdit.dit.checks import looks_like_path
 from gsdit.dit.config import TrainConfig
 from gsdit.dit.data import list_samples, prepare_dataset, read_manifest, write_synthetic_pairs
+from gsdit.dit.small_base import check_vae_path
 from gsdit.dit.train_export import components_source
 from gsdit.errors import InputError
 
@@ -31,6 +32,12 @@ def check_inputs(cfg: TrainConfig) -> None:
             import bitsandbytes  # noqa: F401
         except ImportError:
             raise InputError("use_8bit_adam=True needs bitsandbytes (pip install bitsandbytes)") from None
+    if cfg.base_model is None and cfg.vae_path is not None and cfg.resume is None:
+        check_vae_path(cfg.vae_path)
+        if cfg.latent_scaling is None and cfg.data_dir is None:
+            raise InputError("latent_scaling None is measured on data_dir: set data_dir or latent_scaling")
+    if cfg.base_model is not None and (cfg.vae_path is not None or cfg.latent_scaling is not None):
+        raise InputError("vae_path / latent_scaling apply to the tiny base only (base_model None)")
     if cfg.data_dir is not None and not Path(cfg.data_dir).is_dir():
         raise InputError(f"data_dir {cfg.data_dir} is not a directory")
     has_cache = cfg.cache_dir is not None and (Path(cfg.cache_dir) / "manifest.json").is_file()

@@ -122,6 +122,10 @@ def test_config_every_field_checked_in_one_place():
     """validate() checks every numeric field of TrainConfig (defect before: most were never checked)."""
     bad = {
         "tiny_num_layers": 0,
+        "tiny_num_heads": 0,
+        "tiny_head_dim": -1,
+        "tiny_time_embed_dim": 0,
+        "latent_scaling": float("nan"),
         "synthetic_samples": 0,
         "height": 0,
         "width": 8,
@@ -162,6 +166,36 @@ def test_config_every_field_checked_in_one_place():
     for field, value in bad.items():
         with pytest.raises(InputError, match=field.split("_")[0]):
             load_config("tiny-cpu", {field: value})
+
+
+@pytest.mark.parametrize(
+    "sets, needle",
+    [
+        ((), "vae_path"),  # small-cpu's default weights/gsdit-vae-cpu-small, absent in a test's cwd
+        (("vae_path=/no/such/vae",), "vae_path /no/such/vae"),
+        (("latent_scaling=0",), "latent_scaling"),
+        (("vae_path=",), "vae_path"),
+    ],
+)
+def test_config_small_cpu_vae_path_refused_before_writing(tmp_path, capsys, monkeypatch, sets, needle):
+    """small-cpu needs the trained small VAE: a missing or empty ``vae_path`` and a non-positive scaling are
+    refused in one line before the run folder is made (new preset, clean)."""
+    monkeypatch.chdir(tmp_path)
+    data = tmp_path / "pairs"
+    (data / "s0").mkdir(parents=True)
+    for f in ("video.mp4", "guidance.mp4", "caption.txt"):
+        (data / "s0" / f).write_text("")
+    sets = (f"data_dir={data}", *sets)
+    assert_refused(_train(tmp_path, *sets, config="small-cpu"), tmp_path, capsys, needle)
+
+
+def test_config_vae_path_needs_a_vae_folder(tmp_path, capsys):
+    """A ``vae_path`` folder that is not a diffusers AutoencoderKLCogVideoX (no config.json, another class)
+    is refused in one line (new field, clean)."""
+    (tmp_path / "v").mkdir()
+    assert_refused(_train(tmp_path, f"vae_path={tmp_path / 'v'}"), tmp_path, capsys, "no VAE folder")
+    (tmp_path / "v" / "config.json").write_text('{"_class_name": "AutoencoderKL"}')
+    assert_refused(_train(tmp_path, f"vae_path={tmp_path / 'v'}"), tmp_path, capsys, "AutoencoderKLCogVideoX")
 
 
 def test_config_unknown_preset(tmp_path, capsys):
