@@ -1,0 +1,60 @@
+"""Copy a finished GS-DiT run's ``final/`` into ``weights/NAME`` (the full pipeline folder) for shipping.
+
+    python benchmarks/ship_dit_weights.py --run ~/.cache/gsdit/runs/small-cpu-1 --name gsdit-dit-cpu-small
+
+The folder is the GS-DiT checkpoint layout (gsdit/dit/README.md, "Checkpoint format"): ``gsdit.json``,
+``model_index.json``, ``transformer/`` and the run base's ``vae/`` (the small VAE with the measured
+``scaling_factor``), ``text_encoder/``, ``tokenizer/``, ``scheduler/``. ``gsdit.json``'s ``base_model``
+(a path inside the run folder) is replaced by ``vae_source`` (the VAE the run was given). Beside it go the
+run's ``config.yaml``, ``train_log.csv``, ``loss_curve.png`` and ``final_eval.json``. The copy is loaded
+back with :func:`gsdit.dit.generate.load_pipeline` and must stay under 50 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import shutil
+from pathlib import Path
+
+import yaml
+
+from gsdit.dit.checkpoint import read_meta, write_meta
+from gsdit.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[1] / "weights"
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--run", type=Path, required=True)
+    ap.add_argument("--name", required=True)
+    ap.add_argument("--out", type=Path, default=ROOT)
+    a = ap.parse_args(argv)
+    run = a.run.expanduser()
+    final = run / "final"
+    if not (final / "model_index.json").is_file():
+        raise InputError(f"{run}: no final/model_index.json (is the run finished with a full pipeline?)")
+    dst = a.out / a.name
+    if dst.exists():
+        shutil.rmtree(dst)
+    shutil.copytree(final, dst)
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    meta = read_meta(dst)
+    write_meta(dst, dataclasses.replace(meta, base_model=cfg.get("vae_path")))
+    shutil.copyfile(run / "config.yaml", dst / "train_config.yaml")
+    shutil.copyfile(run / "logs" / "train_log.csv", dst / "train_log.csv")
+    for f in ("loss_curve.png", "final_eval.json"):
+        if (run / f).is_file():
+            shutil.copyfile(run / f, dst / f)
+    from gsdit.dit.generate import load_pipeline
+
+    load_pipeline(dst, device="cpu")
+    size = sum(p.stat().st_size for p in dst.rglob("*") if p.is_file())
+    if size > 50 * 2**20:
+        raise SystemExit(f"{dst}: {size / 2**20:.1f} MB > 50 MB")
+    print(f"wrote {dst} ({size / 2**20:.1f} MB)")
+
+
+if __name__ == "__main__":
+    main()
