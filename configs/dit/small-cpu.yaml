@@ -23,11 +23,11 @@ mask_ratio: 0.4  # fraction of mask cells blacked out per guidance frame (inpain
 mask_cell: 16  # square cell size in pixels of the inpaint-a dispersed mask
 grid_cell: 256  # square cell size in pixels of the inpaint-b grid mask
 caption_dropout: 0.1  # probability of training a sample with the empty prompt (enables CFG)
-sample_posterior: false  # draw x0 from the VAE posterior each step (False: its mean)
+sample_posterior: true  # draw x0 from the VAE posterior each step (False: its mean)
 dataloader_num_workers: 0  # DataLoader worker processes
 train_batch_size: 8  # clips per process per micro-step
 gradient_accumulation_steps: 1  # micro-steps per optimiser step
-max_train_steps: 3000  # optimiser steps
+max_train_steps: 2000  # optimiser steps
 learning_rate: 0.001  # peak learning rate
 lr_scheduler: cosine  # diffusers.optimization.get_scheduler name
 lr_warmup_steps: 100  # linear warm-up steps
@@ -46,7 +46,7 @@ output_dir: outputs/dit  # parent folder of run folders
 run_name: null  # run folder name; None: "<preset>-<timestamp>"
 resume: null  # continue a run: its folder or one of its checkpoint folders
 stop_after_steps: null  # do at most N optimiser steps in this invocation (then resume)
-checkpointing_steps: 100  # save a resumable checkpoint every N optimiser steps
+checkpointing_steps: 200  # save a resumable checkpoint every N optimiser steps
 checkpoints_total_limit: 2  # keep at most this many checkpoints (None: all)
 log_every: 5  # write a CSV / TensorBoard row every N optimiser steps
 tensorboard: true  # also log to TensorBoard when the tensorboard package is installed

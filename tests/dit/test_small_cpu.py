@@ -59,6 +59,7 @@ def _ov(tmp_path: Path, vae: Path, pairs: Path, **kw) -> dict:
         log_every=1,
         checkpointing_steps=2,
         final_sample=False,
+        sample_posterior=False,  # a random VAE's posterior is wide: its draws would be noise
     )
     return {**base, **kw}
 
