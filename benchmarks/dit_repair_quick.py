@@ -6,11 +6,12 @@
 For each (seed, direction): the scene of :func:`gsdit.synth.dataset.sequence_scene` at the checkpoint's
 size (17 frames), its frame-0 field from exact dense tracks rendered along ``arcball:DIR:30``
 (:func:`gsdit.dit.synth_novel.novel_view_pair`), the true novel view ray-cast from the same cameras, and
-the GS-DiT video generated from the render (empty prompt, no CFG). PSNR of the guidance, of the generated
-video and of the VAE's own reconstruction of the truth (the ceiling of anything decoded by this VAE)
-against the truth, over hole pixels (render alpha < 0.5), covered pixels and all pixels, pooled over
-frames 1..F−1 (frame 0 is the reference view and has no holes). A contact sheet (guidance | generated |
-truth, middle frame of each case) is written beside the JSON.
+the GS-DiT video generated from the render (empty prompt, no CFG). PSNR against the truth of the guidance,
+of OpenCV's Telea inpainting of its holes (per frame), of the generated video and of the VAE's own
+reconstruction of the truth (the ceiling of anything decoded by this VAE), over hole pixels (render
+alpha < 0.5), covered pixels and all pixels, pooled over frames 1..F−1 (frame 0 is the reference view and
+has no holes). A contact sheet (guidance | generated | truth, middle frame of each case) is written beside
+the JSON.
 """
 
 from __future__ import annotations
@@ -33,6 +34,16 @@ def psnr_mask(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
         return float("nan")
     d = (a.astype(np.float64) - b.astype(np.float64))[mask]
     return float(10 * np.log10(1.0 / max(np.mean(d**2), 1e-12)))
+
+
+def telea(video: np.ndarray, holes: np.ndarray) -> np.ndarray:  # [T, H, W, 3] float in [0, 1]
+    """OpenCV Telea inpainting of each frame's hole pixels (radius 3), the classical baseline."""
+    import cv2
+
+    out = [
+        cv2.inpaint(f, m.astype(np.uint8), 3, cv2.INPAINT_TELEA) for f, m in zip(video, holes, strict=True)
+    ]
+    return np.stack(out).astype(np.float32) / 255.0
 
 
 @torch.no_grad()
@@ -66,7 +77,8 @@ def main() -> None:
     h, w = cfg.sample_height * sf, cfg.sample_width * sf
     t0 = time.time()
     cases, sheet = [], []
-    sums = {k: {"hole": [], "covered": [], "all": []} for k in ("guidance", "generated", "vae_ceiling")}
+    kinds = ("guidance", "telea", "generated", "vae_ceiling")
+    sums = {k: {"hole": [], "covered": [], "all": []} for k in kinds}
     for seed in seeds:
         for d in a.directions.split(","):
             truth, guide, alpha, _ = novel_view_pair(seed, a.frames, h, w, d, a.degrees)
@@ -81,6 +93,7 @@ def main() -> None:
             tr = truth.astype(np.float32) / 255.0
             videos = {
                 "guidance": guide.astype(np.float32) / 255.0,
+                "telea": telea(guide, alpha < 0.5),
                 "generated": gen,
                 "vae_ceiling": vae_roundtrip(pipe.vae, truth),
             }
