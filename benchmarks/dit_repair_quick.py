@@ -10,8 +10,8 @@ the GS-DiT video generated from the render (empty prompt, no CFG). PSNR against 
 of OpenCV's Telea inpainting of its holes (per frame), of the generated video and of the VAE's own
 reconstruction of the truth (the ceiling of anything decoded by this VAE), over hole pixels (render
 alpha < 0.5), covered pixels and all pixels, pooled over frames 1..F−1 (frame 0 is the reference view and
-has no holes). A contact sheet (guidance | generated | truth, middle frame of each case) is written beside
-the JSON.
+has no holes). A contact sheet (guidance | Telea | generated | VAE reconstruction of the truth | truth,
+middle frame of each case) is written beside the JSON.
 """
 
 from __future__ import annotations
@@ -110,7 +110,8 @@ def main() -> None:
             cases.append(row)
             print(json.dumps(row), flush=True)
             mid = a.frames // 2
-            sheet.append(np.concatenate([videos["guidance"][mid], gen[mid], tr[mid]], axis=1))
+            names = ("guidance", "telea", "generated", "vae_ceiling")
+            sheet.append(np.concatenate([videos[k][mid] for k in names] + [tr[mid]], axis=1))
     pooled = {
         k: {
             m: float(10 * np.log10(sum(n for _, n in v) / max(sum(s for s, _ in v), 1e-12)))
