@@ -118,16 +118,25 @@ def _summary(ms):
     }
 
 
+# distinct frames, one key each, alternating so every change needs a new image
+TIMES = [1, 7, 3, 9, 5, 0, 8, 2, 6, 4]
+
+
+def _open_page(browser, server):
+    """Open the page, wait for the GUI and an image, instrument it and select CAMERA."""
+    browser.get(server.url)
+    P.wait_for(browser, "the GUI", lambda b: P.scene_ready(b, ["Time", "Camera", "Look through"]))
+    P.wait_for(browser, "a look-through image", lambda b: P.image_src(b))
+    browser.execute_script(_INSTRUMENT)
+    P.choose(browser, "Camera", CAMERA)
+    time.sleep(1.0)
+
+
 def _idle_only(out, n, times, *extra):
     server = Server(out, free_port(), *extra)
     browser = start_browser(*WINDOW)
     try:
-        browser.get(server.url)
-        P.wait_for(browser, "the GUI", lambda b: P.scene_ready(b, ["Time", "Camera", "Look through"]))
-        P.wait_for(browser, "a look-through image", lambda b: P.image_src(b))
-        browser.execute_script(_INSTRUMENT)
-        P.choose(browser, "Camera", CAMERA)
-        time.sleep(1.0)
+        _open_page(browser, server)
         _series(browser, 3, times)  # warm-up
         return _summary(_series(browser, n, times))
     finally:
@@ -144,20 +153,14 @@ def run(n):
         t0 = time.perf_counter()
         out = render_clip(d, num_frames=T, height=H, width=W)
         res["render_s"] = time.perf_counter() - t0
-        res["idle_no_prefetch"] = _idle_only(out, n, [1, 7, 3, 9, 5, 0, 8, 2, 6, 4], "--no-prefetch")
+        res["idle_no_prefetch"] = _idle_only(out, n, TIMES, "--no-prefetch")
         server = Server(out, free_port())
         browser = start_browser(*WINDOW)
         try:
-            browser.get(server.url)
-            P.wait_for(browser, "the GUI", lambda b: P.scene_ready(b, ["Time", "Camera", "Look through"]))
-            P.wait_for(browser, "a look-through image", lambda b: P.image_src(b))
-            browser.execute_script(_INSTRUMENT)
-            P.choose(browser, "Camera", CAMERA)
-            time.sleep(1.0)
+            _open_page(browser, server)
             img = P.read_image(browser, P.image_src(browser))
             res["image_shape"] = list(img.shape)
-            # alternate between distinct frames so every change needs a new image
-            times = [1, 7, 3, 9, 5, 0, 8, 2, 6, 4]  # distinct frames, one key each
+            times = TIMES
             _series(browser, 3, times)  # warm-up
             res["idle"] = _summary(_series(browser, n, times))
 
