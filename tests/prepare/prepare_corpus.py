@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -42,38 +43,8 @@ def seven_clips(root: Path) -> list[str]:
 
 
 def tiny_depth_model(folder: Path) -> Path:
-    """A randomly initialised Depth Anything (hidden size 32) with its processor, saved to ``folder``."""
-    import torch
-    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config
-    from transformers.models.dpt.image_processing_pil_dpt import DPTImageProcessorPil
+    """A randomly initialised Depth Anything with its processor, saved to ``folder`` (tests/depth's)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "depth"))
+    from test_depth import tiny_depth_anything
 
-    torch.manual_seed(0)
-    backbone = Dinov2Config(
-        hidden_size=32,
-        num_hidden_layers=2,
-        num_attention_heads=2,
-        intermediate_size=64,
-        patch_size=14,
-        image_size=56,
-        out_features=["stage1", "stage2"],
-        reshape_hidden_states=False,
-    )
-    cfg = DepthAnythingConfig(
-        backbone_config=backbone,
-        reassemble_hidden_size=32,
-        neck_hidden_sizes=[16, 32],
-        reassemble_factors=[2, 1],
-        fusion_hidden_size=16,
-        head_hidden_size=8,
-        patch_size=14,
-    )
-    model = DepthAnythingForDepthEstimation(cfg).eval()
-    with torch.no_grad():  # fan-in scaled weights: the random depth varies over the image
-        for p in model.parameters():
-            if p.ndim > 1:
-                p.normal_(0.0, 1.0 / np.sqrt(p[0].numel()))
-    model.save_pretrained(folder)
-    DPTImageProcessorPil(
-        size={"height": 56, "width": 56}, keep_aspect_ratio=True, ensure_multiple_of=14
-    ).save_pretrained(folder)
-    return folder
+    return tiny_depth_anything(folder)
