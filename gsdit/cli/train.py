@@ -1,4 +1,4 @@
-"""``gsdit train dit`` and ``gsdit train tracker``: training runs (resumable by running them again)."""
+"""``gsdit train dit``, ``gsdit train vae`` and ``gsdit train tracker``: training runs (resumable)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from gsdit.utils.progress import console
 
 __all__ = ["train_app"]
 
-train_app = typer.Typer(help="Training: GS-DiT and the D3D-PT tracker.", no_args_is_help=True)
+train_app = typer.Typer(help="Training: GS-DiT, its VAE and the D3D-PT tracker.", no_args_is_help=True)
 
 
 @train_app.command("dit")
@@ -56,3 +56,30 @@ def train_tracker_cmd(
     console.print(
         f"train tracker: run written to {run}/ (weights {run}/final.safetensors, loss curve loss_curve.png)"
     )
+
+
+@train_app.command("vae")
+def train_vae_cmd(
+    out: Path | None = typer.Option(
+        None, help="Run folder (default ~/.cache/gsdit/runs/vae-cpu-small, outside the repository)."
+    ),
+    steps: int | None = typer.Option(None, help="Optimiser steps of the run (default 2000)."),
+    resume: bool = typer.Option(
+        False, "--resume", help="Continue the run in --out from its last checkpoint."
+    ),
+    set_: list[str] = typer.Option([], "--set", help="Override an option: FIELD=VALUE (JSON values)."),
+) -> None:
+    """Train the small CogVideoX VAE as an autoencoder on synthetic scenes (this CPU, ~1 h).
+
+    The options are the fields of gsdit.dit.train_vae.VAETrainConfig; the run ends with RUN/vae/
+    (diffusers layout) and RUN/eval.json (held-out PSNR).
+    """
+    from gsdit.dit.train_vae import resolve_vae_config, train_vae  # torch, diffusers: only for this command
+
+    overrides = parse_overrides(set_, json_values=True)
+    if out is not None:
+        overrides["out"] = str(out)
+    if steps is not None:
+        overrides["steps"] = steps
+    run = train_vae(resolve_vae_config(overrides), resume=resume)
+    console.print(f"train vae: run written to {run}/ (VAE {run}/vae, held-out PSNR {run}/eval.json)")

@@ -1,0 +1,163 @@
+"""The VAE trainer (gsdit.dit.train_vae): its data, a tiny run, resuming, the exported diffusers VAE, and the
+shipped weights' held-out reconstruction."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from paths import REPO
+
+from gsdit.core.seeds import DIT_PAIRS_BASE_SEED
+from gsdit.dit.train_vae import VAL_OFFSET, VAETrainConfig, train_vae
+from gsdit.dit.vae_data import eval_clip, hole_mask, render_clip, training_batch
+from gsdit.errors import InputError
+
+SHIPPED = REPO / "weights" / "gsdit-vae-cpu-small"
+
+# A toy VAE (3 blocks of 8 channels: x4 spatial, x4 temporal) on 9-frame 16x24 clips: seconds per run.
+TINY = dict(
+    batch=2,
+    frames=9,
+    size=(16, 24),
+    crop=(16, 24),
+    block_channels=(8, 8, 8),
+    latent_channels=4,
+    norm_groups=2,
+    lr=3e-3,
+    warmup_steps=0,
+    hole_prob=0.5,
+    val_num=1,
+    val_every=100,
+    eval_num=2,
+    save_every=2,
+    log_every=1,
+    threads=1,
+)
+
+
+def _rows(run: Path) -> dict[int, dict]:
+    with (run / "train_log.csv").open() as f:
+        return {int(r["step"]): r for r in csv.DictReader(f)}
+
+
+def _psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """Reference PSNR of two [-1, 1] arrays on the [0, 1] scale (a clamped), in dB."""
+    a = (np.clip(a, -1, 1) + 1) / 2
+    b = (b + 1) / 2
+    return float(10 * np.log10(1.0 / np.mean((a.astype(np.float64) - b) ** 2)))
+
+
+def test_training_samples_are_the_scene_renders_flipped_or_reversed():
+    size = (16, 24)
+    x = training_batch(0, DIT_PAIRS_BASE_SEED, 3, 2, 5, size, size, hole_prob=0.0)
+    assert x.shape == (2, 3, 5, 16, 24) and x.dtype == np.float32
+    for k in range(2):
+        rgb = render_clip(DIT_PAIRS_BASE_SEED + 3 + k, 5, *size).astype(np.float32) / 127.5 - 1
+        ref = rgb.transpose(3, 0, 1, 2)  # [3, T, H, W]
+        variants = [ref, ref[:, :, :, ::-1], ref[:, ::-1], ref[:, ::-1, :, ::-1]]
+        assert min(np.abs(x[k] - v).max() for v in variants) < 1e-6
+    again = training_batch(0, DIT_PAIRS_BASE_SEED, 3, 2, 5, size, size, hole_prob=0.0)
+    np.testing.assert_array_equal(x, again)  # a function of (seed, sample index)
+
+
+def test_holes_are_black_and_grow():
+    m = hole_mask(np.random.default_rng(3), 17, 64, 96)
+    assert m.shape == (17, 64, 96) and m.any()
+    clean, holed = eval_clip(7, 17, 64, 96), eval_clip(7, 17, 64, 96, holes=True)
+    changed = np.any(holed != clean, axis=0)  # [T, H, W]
+    assert changed.any()
+    assert np.all(holed[:, changed] == -1.0)  # holes are black; everything else is the clean clip
+    areas = [hole_mask(np.random.default_rng(s), 17, 64, 96).sum(axis=(1, 2)) for s in range(20)]
+    assert sum(a[-1] >= a[0] for a in areas) >= 15  # holes mostly grow over the clip (new content enters)
+
+
+def test_tiny_run_lowers_the_loss_and_exports_a_diffusers_vae(tmp_path):
+    from diffusers import AutoencoderKLCogVideoX
+
+    run = train_vae(VAETrainConfig(out=str(tmp_path / "run"), steps=12, **TINY), progress=False)
+    rows = _rows(run)
+    assert sorted(rows) == list(range(1, 13))
+    first = np.mean([float(rows[s]["loss"]) for s in (1, 2, 3)])
+    last = np.mean([float(rows[s]["loss"]) for s in (10, 11, 12)])
+    assert last < 0.8 * first
+    assert (run / "loss_curve.png").stat().st_size > 0
+    vae = AutoencoderKLCogVideoX.from_pretrained(run / "vae").eval()
+    assert (run / "vae" / "diffusion_pytorch_model.safetensors").is_file()
+    x = torch.from_numpy(eval_clip(3, 17, 16, 24))[None]  # 17 frames: the chunked causal path
+    with torch.no_grad():
+        z = vae.encode(x).latent_dist.mode()
+        y = vae.decode(z).sample
+    assert tuple(z.shape) == (1, 4, 5, 4, 6) and tuple(y.shape) == tuple(x.shape)
+    # The scaling factor makes the validation clips' latents unit-variance.
+    val = torch.from_numpy(eval_clip(DIT_PAIRS_BASE_SEED + VAL_OFFSET, 9, 16, 24))[None]
+    with torch.no_grad():
+        zv = vae.encode(val).latent_dist.mode()
+    assert float(zv.std()) * vae.config.scaling_factor == pytest.approx(1.0, rel=1e-3)
+    # eval.json: the held-out seeds' PSNR, recomputed here for one clip with an independent formula.
+    ev = json.loads((run / "eval.json").read_text())
+    assert [c["seed"] for c in ev["clips"]] == [0, 1] and ev["steps"] == 12
+    assert ev["mean_psnr_db"] == pytest.approx(np.mean([c["psnr_db"] for c in ev["clips"]]), abs=2e-3)
+    x0 = eval_clip(1, 9, 16, 24)
+    with torch.no_grad():
+        y0 = vae.decode(vae.encode(torch.from_numpy(x0)[None]).latent_dist.mode()).sample[0].numpy()
+    assert _psnr(y0, x0) == pytest.approx(ev["clips"][1]["psnr_db"], abs=2e-3)
+
+
+def test_resumed_run_gives_the_same_next_losses_and_weights(tmp_path):
+    from safetensors.torch import load_file
+
+    full = train_vae(VAETrainConfig(out=str(tmp_path / "full"), steps=4, **TINY), progress=False)
+    part_cfg = VAETrainConfig(out=str(tmp_path / "part"), steps=4, **dict(TINY, stop_after=2))
+    part = train_vae(part_cfg, progress=False)
+    assert sorted(_rows(part)) == [1, 2] and not (part / "vae").exists()
+    with pytest.raises(InputError, match="--resume"):
+        train_vae(VAETrainConfig(out=str(part), steps=4, **TINY), progress=False)  # would overwrite
+    with pytest.raises(InputError, match="other options"):
+        train_vae(VAETrainConfig(out=str(part), steps=4, **dict(TINY, lr=1e-2)), resume=True, progress=False)
+    train_vae(VAETrainConfig(out=str(part), steps=4, **TINY), resume=True, progress=False)
+    want, got = _rows(full), _rows(part)
+    assert sorted(got) == [1, 2, 3, 4]
+    for s in (3, 4):
+        for key in ("loss", "l1", "mse", "kl", "val_psnr_db"):
+            assert got[s][key] == want[s][key], (s, key)
+    a = load_file(str(full / "vae" / "diffusion_pytorch_model.safetensors"))
+    b = load_file(str(part / "vae" / "diffusion_pytorch_model.safetensors"))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize(
+    "over, needle",
+    [
+        (dict(frames=16), "frames"),
+        (dict(crop=(80, 48)), "crop"),
+        (dict(size=(64, 90)), "size"),
+        (dict(base_seed=0), "held-out"),
+        (dict(eval_first=990), "eval_first"),
+        (dict(block_channels=(8, 8)), "block_channels"),
+        (dict(lr=float("nan")), "lr"),
+        (dict(hole_prob=1.5), "hole_prob"),
+    ],
+)
+def test_bad_options_are_refused(over, needle):
+    with pytest.raises(InputError, match=needle):
+        VAETrainConfig(**over)
+
+
+@pytest.mark.skipif(not SHIPPED.is_dir(), reason="shipped VAE weights/gsdit-vae-cpu-small not present")
+def test_shipped_vae_reconstructs_a_held_out_clip_at_28_db():
+    from diffusers import AutoencoderKLCogVideoX
+
+    vae = AutoencoderKLCogVideoX.from_pretrained(SHIPPED).eval()
+    card = json.loads((SHIPPED.parent / "gsdit-vae-cpu-small.eval.json").read_text())
+    assert card["mean_psnr_db"] >= 28.0
+    x = eval_clip(500, 17, 64, 96)  # a held-out scene outside the model card's 16 evaluation seeds
+    with torch.no_grad():
+        z = vae.encode(torch.from_numpy(x)[None]).latent_dist.mode()
+        y = vae.decode(z).sample[0].numpy()
+    assert tuple(z.shape) == (1, 16, 5, 16, 24)
+    assert _psnr(y, x) >= 28.0
