@@ -187,7 +187,7 @@ def _loss(cfg: VAETrainConfig, rec: torch.Tensor, x: torch.Tensor, posterior) ->
     grad = (d.diff(dim=-1).abs().mean() + d.diff(dim=-2).abs().mean()) / 2
     kl = 0.5 * (posterior.mean**2 + posterior.var - 1.0 - posterior.logvar).mean()
     loss = cfg.l1_weight * l1 + cfg.mse_weight * mse + cfg.grad_weight * grad + cfg.kl_weight * kl
-    terms = {"l1": float(l1), "mse": float(mse), "grad": float(grad), "kl": float(kl)}
+    terms = {k: float(v.detach()) for k, v in (("l1", l1), ("mse", mse), ("grad", grad), ("kl", kl))}
     return loss, terms
 
 
@@ -265,7 +265,10 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
     rows = _read_log(log_path, start) if start else []
     _write_log(log_path, rows)
     val_clips = _val_clips(cfg)
-    val = _validate(vae, val_clips)
+    if rows and start % cfg.val_every:  # the latest validation of the run so far, as logged
+        val = float(rows[-1]["val_psnr_db"])
+    else:  # a new run, or resuming at a validation step: (re)computed, the same value either way
+        val = _validate(vae, val_clips)
     t0 = time.perf_counter() - elapsed0
     cpu0 = time.process_time() - (
         float(rows[-1].get("cpu_s") or 0.0) if rows else 0.0
@@ -287,7 +290,7 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
                 rec, posterior = reconstruct(vae, x, sample=True, generator=gen)
             rec = rec.float()
             loss, terms = _loss(cfg, rec, x, posterior)
-            if not math.isfinite(float(loss)):
+            if not math.isfinite(float(loss.detach())):
                 raise RuntimeError(f"non-finite VAE loss at step {step}")
             opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -295,7 +298,7 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
             opt.step()
             sched.step()
             step += 1
-            terms.update(loss=float(loss), psnr_db=float(psnr(rec.detach(), x).mean()))
+            terms.update(loss=float(loss.detach()), psnr_db=float(psnr(rec.detach(), x).mean()))
             for k, v in terms.items():
                 window.setdefault(k, []).append(v)
             if step % cfg.val_every == 0 or step == cfg.steps:

@@ -94,7 +94,7 @@ def test_tiny_run_lowers_the_loss_and_exports_a_diffusers_vae(tmp_path):
         y = vae.decode(z).sample
     assert tuple(z.shape) == (1, 4, 5, 4, 6) and tuple(y.shape) == tuple(x.shape)
     # The scaling factor makes the validation clips' latents unit-variance.
-    val = torch.from_numpy(eval_clip(DIT_PAIRS_BASE_SEED + VAL_OFFSET, 9, 16, 24))[None]
+    val = torch.from_numpy(eval_clip(DIT_PAIRS_BASE_SEED + VAL_OFFSET, 17, 16, 24))[None]  # eval_frames
     with torch.no_grad():
         zv = vae.encode(val).latent_dist.mode()
     assert float(zv.std()) * vae.config.scaling_factor == pytest.approx(1.0, rel=1e-3)
@@ -102,7 +102,7 @@ def test_tiny_run_lowers_the_loss_and_exports_a_diffusers_vae(tmp_path):
     ev = json.loads((run / "eval.json").read_text())
     assert [c["seed"] for c in ev["clips"]] == [0, 1] and ev["steps"] == 12
     assert ev["mean_psnr_db"] == pytest.approx(np.mean([c["psnr_db"] for c in ev["clips"]]), abs=2e-3)
-    x0 = eval_clip(1, 9, 16, 24)
+    x0 = eval_clip(1, 17, 16, 24)
     with torch.no_grad():
         y0 = vae.decode(vae.encode(torch.from_numpy(x0)[None]).latent_dist.mode()).sample[0].numpy()
     assert _psnr(y0, x0) == pytest.approx(ev["clips"][1]["psnr_db"], abs=2e-3)
