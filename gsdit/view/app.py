@@ -26,6 +26,7 @@ camera(s), every output camera as a coloured path of frustums, and the designed 
 from __future__ import annotations
 
 import concurrent.futures
+import logging
 import threading
 import time
 from pathlib import Path
@@ -52,6 +53,8 @@ from gsdit.view.sources import ViewSource
 from gsdit.view.writes import SAVE_FORMATS, OutputFolder
 
 __all__ = ["ViewerApp", "VIEWER", "DESIGNED"]
+
+log = logging.getLogger(__name__)
 
 CLOUD_DELAY_S = 0.25
 """Pause in look-through requests after which the point cloud of the new time is sent."""
@@ -403,12 +406,18 @@ class ViewerApp:
                     with self._lock:
                         name, t = self.camera, self.t
                         key, one = self._one_frame(name, t)
-                    self.gui_image.image = self._look(key, one)
+                    img = self._look(key, one)
+                    self.gui_image.image = img
                     self.server.flush()  # send now, not at the end of viser's 1/60 s message window
-                    if self.prefetch:
-                        self._queue = (name, prefetch_order(t, self.source.num_frames))
+                    if self.prefetch:  # only what fits beside this frame: never push the nearest ones out
+                        fits = self.cache.max_bytes // max(img.nbytes, 1) - 1
+                        self._queue = (name, prefetch_order(t, self.source.num_frames)[: max(fits, 0)])
                 except InputError as e:
                     self._status(f"error: {e}")
+                except Exception as e:  # the page must keep its worker: report, do not die
+                    log.exception("look-through failed")
+                    self._queue = (VIEWER, [])
+                    self._status(f"error: {type(e).__name__}: {e}")
                 continue
             with self._lock:
                 due = self._cloud_pending and time.monotonic() >= self._last_request + CLOUD_DELAY_S
@@ -437,7 +446,11 @@ class ViewerApp:
                 frames.clear()
                 return
             if key not in self.cache:
-                self._look(key, one)
+                try:
+                    self._look(key, one)
+                except Exception:  # a frame nobody asked for: drop the queue, keep the worker
+                    log.exception("pre-rendering frame %d of %s failed", t, name)
+                    frames.clear()
                 return
 
     def _play_loop(self) -> None:

@@ -97,3 +97,36 @@ def test_a_moved_viewer_camera_is_a_new_frame(rendered, start_app):
     app.set_viewer_camera(c2w)
     after = app.look_through(t=1, camera="viewer")
     assert np.abs(after.astype(int) - before.astype(int)).max() > 0
+
+
+def test_prefetch_queues_only_what_fits_beside_the_current_frame(rendered, start_app):
+    app = start_app(load_view_source(ClipOptions(video=rendered)), prefetch=False)
+    name = "arcball-left-30"
+    nbytes = app.look_through(t=0, camera=name).nbytes
+    app.cache = FrameCache(max_bytes=3 * nbytes)  # the current frame and two more
+    app.prefetch = True
+    app.select_camera(name)
+    app.set_time(3)
+    near = [app._one_frame(name, t)[0] for t in (3, 4, 2)]
+    assert _wait(lambda: all(k in app.cache for k in near)), "the nearest frames were not pre-rendered"
+    time.sleep(0.5)
+    assert len(app.cache) == 3 and all(k in app.cache for k in near)  # none of them pushed out
+
+
+def test_a_failing_render_does_not_stop_the_page(rendered, start_app):
+    app = start_app(load_view_source(ClipOptions(video=rendered)), prefetch=False)
+    real = app._look
+    calls = {"n": 0}
+
+    def flaky(key, one):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("rasterizer broke")
+        return real(key, one)
+
+    app._look = flaky
+    app.select_camera("zoom-1.5")
+    assert _wait(lambda: "rasterizer broke" in app.gui_status.value), app.gui_status.value
+    app.set_time(2)  # the worker is still alive: the next request is served
+    key = app._one_frame("zoom-1.5", 2)[0]
+    assert _wait(lambda: key in app.cache)
