@@ -58,6 +58,7 @@ from gsdit.dit.pair_steps import (
     track_frame0,
     write_clip_pair,
 )
+from gsdit.dit.pair_steps import needs_depth_model as pair_needs_depth_model
 from gsdit.errors import InputError
 from gsdit.field import RenderedVideo
 from gsdit.io.clip import Clip
@@ -243,7 +244,7 @@ def depth_from_files(state: dict, cfg: PrepareConfig) -> dict:
 def needs_depth_model(state_or_item: dict) -> bool:
     """Whether a clip (its item, or a state after :func:`depth_from_files`) still needs the depth model."""
     if "arrays" in state_or_item:
-        return "depth" not in state_or_item["arrays"] and "tracks_xy" not in state_or_item["arrays"]
+        return pair_needs_depth_model(from_state(state_or_item))
     return state_or_item.get("depth") is None
 
 
