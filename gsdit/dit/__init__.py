@@ -6,7 +6,8 @@ frames → latents), :mod:`~gsdit.dit.model` (denoiser call, objective), :mod:`~
 cache), :mod:`~gsdit.dit.pairs` (training pairs), :mod:`~gsdit.dit.config`, :mod:`~gsdit.dit.train`,
 :mod:`~gsdit.dit.train_state`, :mod:`~gsdit.dit.train_data` and :mod:`~gsdit.dit.train_export` (training),
 :mod:`~gsdit.dit.generate` (inference entry point), :mod:`~gsdit.dit.checks` (up-front input checks),
-:mod:`~gsdit.dit.tiny` (tiny random components). See README.md beside this file.
+:mod:`~gsdit.dit.tiny` (tiny random components); :mod:`~gsdit.dit.train_vae`, :mod:`~gsdit.dit.vae_data` and
+:mod:`~gsdit.dit.vae_model` (training the small VAE as an autoencoder). See README.md beside this file.
 
 The names below are imported lazily, so ``import gsdit.dit`` does not import diffusers.
 """

@@ -6,15 +6,18 @@
 ``RUN`` defaults to ``~/.cache/gsdit/runs/vae-cpu-small`` (outside the repository). Data
 (:mod:`gsdit.dit.vae_data`): sample j is the synthetic scene of seed ``base_seed + j`` (default
 ``DIT_PAIRS_BASE_SEED`` = 2,000,000: training range, checked by ``check_train_seeds``), 17 frames rendered at
-64×96, randomly cropped, flipped, time-reversed and, for a quarter of them, holed with black blobs like
+64×96, cropped to 32×48, flipped, time-reversed and, for a quarter of them, holed with black blobs like
 guidance renders. Every sample is a new scene. Network (:mod:`gsdit.dit.vae_model`): diffusers'
-``AutoencoderKLCogVideoX`` with ``block_channels`` (3 blocks: ×4 spatial, ×4 temporal), 16 latent channels.
+``AutoencoderKLCogVideoX`` with ``block_channels`` (16, 32, 64) (3 blocks: ×4 spatial, ×4 temporal), 32 latent
+channels.
 Loss per step, on [-1, 1] pixels, of the reconstruction of a posterior draw through the causal chunked VAE:
 
     L = w_1 |x̂ − x|₁ + w_2 (x̂ − x)² + w_g |∇x̂ − ∇x|₁ + w_kl KL(q(z|x) ‖ N(0, I))     (means over elements)
 
 with ∇ the horizontal and vertical finite differences. AdamW; the learning rate warms up linearly over
-``warmup_steps`` and follows a cosine down to ``min_lr_ratio`` × ``lr`` at ``steps``.
+``warmup_steps`` and follows a cosine down to ``min_lr_ratio`` × ``lr`` at ``steps``. The forward runs under
+bfloat16 autocast (``bf16``; oneDNN/AMX convolutions, ~1.7× faster here), weights and optimiser in float32.
+The shipped run (``weights/gsdit-vae-cpu-small.md``): the defaults with ``threads=1``, 2,000 steps in 59 min.
 
 Run folder::
 
@@ -252,7 +255,14 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
     doc = _check_run(cfg, out, resume)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    vae = build_vae(cfg.block_channels, cfg.layers_per_block, cfg.latent_channels, cfg.norm_groups, cfg.size)
+    vae = build_vae(
+        cfg.block_channels,
+        cfg.layers_per_block,
+        cfg.latent_channels,
+        cfg.norm_groups,
+        cfg.size,
+        seed=cfg.seed,
+    )
     vae.train()
     opt = torch.optim.AdamW(vae.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, _lr_factor(cfg))
