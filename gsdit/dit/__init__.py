@@ -10,8 +10,8 @@ pairs), :mod:`~gsdit.dit.config`, :mod:`~gsdit.dit.train`,
 :mod:`~gsdit.dit.checks` (up-front input checks), :mod:`~gsdit.dit.tiny` (tiny random components),
 :mod:`~gsdit.dit.memory_configs`, :mod:`~gsdit.dit.memory`, :mod:`~gsdit.dit.memory_trace`,
 :mod:`~gsdit.dit.memory_estimate` and :mod:`~gsdit.dit.memory_report` (parameter counts and peak-memory
-estimates of the CogVideoX bases). See
-README.md beside this file.
+estimates of the CogVideoX bases); :mod:`~gsdit.dit.train_vae`, :mod:`~gsdit.dit.vae_data` and
+:mod:`~gsdit.dit.vae_model` (training the small VAE as an autoencoder). See README.md beside this file.
 
 The names below are imported lazily, so ``import gsdit.dit`` does not import diffusers.
 """
