@@ -28,6 +28,7 @@ from gsdit.core.seeds import BENCHMARK_SYNTH_SEEDS, EVAL_NUM_QUERIES
 from gsdit.eval.novel_view import eval_novel_view
 from gsdit.eval.report import plot_tracking
 from gsdit.eval.tracking_runner import eval_tracking
+from gsdit.utils.devices import cpu_name
 from gsdit.utils.progress import console, make_progress
 
 METHODS = ("init", "dis")
@@ -37,13 +38,7 @@ ROOT = Path(__file__).resolve().parent / "results"
 
 
 def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return f"{line.split(':', 1)[1].strip()} ({os.cpu_count()} cores)"
-    except OSError:
-        pass
-    return f"{platform.machine()} ({os.cpu_count()} cores)"
+    return f"{cpu_name()} ({os.cpu_count()} cores)"
 
 
 def _pct(v) -> str:

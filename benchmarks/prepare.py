@@ -38,18 +38,10 @@ from pathlib import Path
 
 import numpy as np
 
+from gsdit.utils.devices import cpu_name
+
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results"
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.machine()
 
 
 def _commit() -> str | None:
@@ -234,7 +226,7 @@ def main(argv: list[str] | None = None) -> None:
         "command": shlex.join([".venv/bin/python", "benchmarks/prepare.py", *(argv or sys.argv[1:])]),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "commit": _commit(),
-        "machine": f"{_cpu_name()} ({os.cpu_count()} cores), {platform.system()} {platform.release()}",
+        "machine": f"{cpu_name()} ({os.cpu_count()} cores), {platform.system()} {platform.release()}",
         "loadavg_start": list(os.getloadavg()),
         "clips": args.clips,
         "frames": args.frames,

@@ -67,6 +67,7 @@ from typing import Any
 import numpy as np
 
 from gsdit.core.depth import valid_depth
+from gsdit.utils.devices import cpu_name
 from gsdit.utils.jsonable import jsonable, portable_paths
 
 __all__ = [
@@ -392,16 +393,6 @@ def run_accuracy(
 # ---------------------------------------------------------------------------------------------------------
 
 
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.machine()
-
-
 def _machine(threads: int) -> dict[str, Any]:
     import cv2
     import torch
@@ -414,7 +405,7 @@ def _machine(threads: int) -> dict[str, Any]:
     except OSError:
         pass
     return {
-        "cpu": _cpu(),
+        "cpu": cpu_name(),
         "cores": os.cpu_count(),
         "memory_gb": mem,
         "system": f"{platform.system()} {platform.release()}",

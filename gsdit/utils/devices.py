@@ -1,10 +1,14 @@
-"""The torch device a user asks for, checked before any work (one check for every command)."""
+"""The torch device a user asks for, checked before any work (one check for every command); the CPU's name
+for benchmark records."""
 
 from __future__ import annotations
 
+import platform
+from pathlib import Path
+
 from gsdit.errors import InputError
 
-__all__ = ["check_device"]
+__all__ = ["check_device", "cpu_name"]
 
 
 def check_device(device, flag: str = "--device"):
@@ -27,3 +31,14 @@ def check_device(device, flag: str = "--device"):
     elif dev.type not in ("cpu", "cuda", "mps"):
         raise InputError(f"{flag} {device!r}: unsupported device type {dev.type!r} (cpu, cuda, mps)")
     return dev
+
+
+def cpu_name() -> str:
+    """The CPU's model name from /proc/cpuinfo (benchmark records), else the machine type."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine()
