@@ -5,6 +5,8 @@ in one report, the contact sheet, and the generated video's scores against an in
 from __future__ import annotations
 
 import json
+import shlex
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +22,8 @@ from gsdit.eval.repair import eval_repair
 from gsdit.field import from_depth, render_field
 from gsdit.synth.dataset import sequence_scene
 from gsdit.synth.raycast import render_scene
+
+REPO = Path(__file__).resolve().parents[2]
 
 F, H, W = 9, 32, 48  # the tiny checkpoint's native shape: 9 frames, latent 4 × 6 → 32 × 48 px
 
@@ -39,7 +43,12 @@ def test_cli_writes_one_report_with_all_three_methods(tmp_path, tiny_dit, capsys
     p = doc["protocol"]
     assert (p["frames"], p["size"], p["native_size"]) == (F, [H, W], True)
     assert p["sampling"]["steps"] == 1 and len(doc["runs"]) == 2
-    assert f"--dit {tiny_dit} --videos 1 --size {H}x{W} --frames {F} --directions left,up" in doc["command"]
+    # the command names the checkpoint as written for committed results (relative to the repository when
+    # the checkout's parent holds it, e.g. a clone in /tmp beside pytest's folders), the options verbatim
+    args = shlex.split(doc["command"])
+    given = Path(args[args.index("--dit") + 1]).expanduser()
+    assert (given if given.is_absolute() else REPO / given).resolve() == Path(tiny_dit).resolve()
+    assert f"--videos 1 --size {H}x{W} --frames {F} --directions left,up" in doc["command"]
     assert set(doc["acceptance"]["pass"]) == {
         "psnr_all",
         "psnr_hole",
