@@ -60,7 +60,14 @@ import torch
 
 from gsdit.core.seeds import DIT_PAIRS_BASE_SEED, EVAL_SEEDS, check_train_seeds
 from gsdit.dit.vae_data import eval_clip, training_batch
-from gsdit.dit.vae_model import build_vae, evaluate_heldout, latent_scaling_factor, psnr, reconstruct
+from gsdit.dit.vae_model import (
+    build_vae,
+    evaluate_heldout,
+    init_from_vae,
+    latent_scaling_factor,
+    psnr,
+    reconstruct,
+)
 from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_dir, atomic_path
 from gsdit.tracking.checkpoints import list_checkpoints, load_latest_checkpoint, save_checkpoint
@@ -115,6 +122,7 @@ class VAETrainConfig:
     bf16: bool = True  # bfloat16 autocast of the training forward (oneDNN/AMX convolutions; fp32 weights)
     threads: int = 0  # torch CPU threads (0: torch's default)
     stop_after: int = 0  # stop (with a checkpoint) after this many steps of this call; 0: run to `steps`
+    init_from: str = ""  # a trained VAE folder to start from (latent channels may widen: init_from_vae)
 
     def __post_init__(self) -> None:
         what = "VAE training option"
@@ -122,6 +130,10 @@ class VAETrainConfig:
             setattr(self, name, check_number(what, name, getattr(self, name), integer, lo, None, lo_open))
         for name in ("hole_prob", "min_lr_ratio"):
             setattr(self, name, check_number(what, name, getattr(self, name), False, 0.0, 1.0))
+        if not isinstance(self.init_from, str):
+            raise InputError(f"{what} init_from must be a VAE folder path, got {self.init_from!r}")
+        if self.init_from and not (Path(self.init_from).expanduser() / "config.json").is_file():
+            raise InputError(f"{what} init_from {self.init_from}: not a VAE folder (no config.json)")
         if not isinstance(self.bf16, bool):
             raise InputError(f"{what} bf16 must be true or false, got {self.bf16!r}")
         self.size, self.crop = _pair(what, "size", self.size), _pair(what, "crop", self.crop)
@@ -263,6 +275,8 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
         cfg.size,
         seed=cfg.seed,
     )
+    if cfg.init_from and not resume:
+        logger.info("starting from %s: %s", cfg.init_from, init_from_vae(vae, cfg.init_from))
     vae.train()
     opt = torch.optim.AdamW(vae.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, _lr_factor(cfg))

@@ -10,13 +10,15 @@ convolutions' caches), in training too — so training reconstructs exactly what
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import torch
 
 from gsdit.dit.vae_data import eval_clip
 from gsdit.errors import InputError
 
-__all__ = ["build_vae", "reconstruct", "psnr", "evaluate_heldout", "latent_scaling_factor"]
+__all__ = ["build_vae", "init_from_vae", "reconstruct", "psnr", "evaluate_heldout", "latent_scaling_factor"]
 
 
 def build_vae(
@@ -103,3 +105,52 @@ def latent_scaling_factor(vae, clips: torch.Tensor) -> float:
     """1 / std of the posterior means of ``clips`` ``[B, 3, T, H, W]``: unit-variance latents for the DiT."""
     z = torch.cat([vae.encode(c[None].to(vae.device, vae.dtype)).latent_dist.mode() for c in clips])
     return float(1.0 / z.float().std().clamp_min(1e-6))
+
+
+@torch.no_grad()
+def init_from_vae(vae, path: str) -> dict:
+    """Start ``vae`` from the trained VAE folder ``path``, widening its latent channels if ``vae`` has more.
+
+    Every tensor whose shape matches is copied. Where ``vae`` has more latent channels L' > L: the encoder's
+    last convolution keeps the old mean channels as 0..L−1 and the old log-variances as L'..L'+L−1 (the new
+    ones keep their fresh initialisation), and every decoder weight that reads the latent (``conv_in`` and the
+    spatial norms' ``conv_y`` / ``conv_b``) gets zero weights on the new channels — so the widened VAE decodes
+    exactly as the old one until training uses the new channels. Returns ``{"copied", "widened"}`` counts.
+    """
+    from diffusers import AutoencoderKLCogVideoX
+
+    src_dir = Path(path).expanduser()
+    if not (src_dir / "config.json").is_file():
+        raise InputError(f"init_from {path}: not a diffusers VAE folder (no config.json)")
+    try:
+        src = AutoencoderKLCogVideoX.from_pretrained(str(src_dir))
+    except (OSError, ValueError, RuntimeError) as e:
+        raise InputError(f"init_from {path}: cannot load it as AutoencoderKLCogVideoX ({e})") from None
+    old_l, new_l = int(src.config.latent_channels), int(vae.config.latent_channels)
+    for key in ("block_out_channels", "layers_per_block", "norm_num_groups", "temporal_compression_ratio"):
+        if list(np.atleast_1d(src.config[key])) != list(np.atleast_1d(vae.config[key])):
+            raise InputError(f"init_from {path}: its {key} {src.config[key]} differs from {vae.config[key]}")
+    if old_l > new_l:
+        raise InputError(f"init_from {path}: it has {old_l} latent channels, more than the new {new_l}")
+    old, new = src.state_dict(), vae.state_dict()
+    copied = widened = 0
+    for key, t in new.items():
+        o = old.get(key)
+        if o is None:
+            raise InputError(f"init_from {path}: it has no tensor {key}")
+        if o.shape == t.shape:
+            t.copy_(o)
+            copied += 1
+        elif key.startswith("encoder.conv_out") and o.shape[0] == 2 * old_l and t.shape[0] == 2 * new_l:
+            t[:old_l] = o[:old_l]  # posterior means
+            t[new_l : new_l + old_l] = o[old_l:]  # log-variances
+            widened += 1
+        elif key.startswith("decoder") and o.ndim > 1 and o.shape[1] == old_l and t.shape[1] == new_l:
+            t.zero_()
+            t[:, :old_l] = o
+            widened += 1
+        else:
+            raise InputError(
+                f"init_from {path}: tensor {key} has shape {tuple(o.shape)}, not {tuple(t.shape)}"
+            )
+    return {"copied": copied, "widened": widened}

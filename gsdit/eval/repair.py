@@ -12,7 +12,10 @@ For each held-out synthetic scene (:func:`gsdit.eval.videos.synth_seeds`, seeds 
    pixels within a radius of :data:`TELEA_RADIUS` px of the hole front; covered pixels are left as they are);
 3. **generated** — GS-DiT's video from the guidance (:func:`gsdit.dit.generate.generate_from_guidance`, one
    pipeline loaded once; run (scene s, direction d) uses the generator seed ``seed + 8·s + index(d)``, so a
-   subset of directions reproduces the full run). Left out with ``dit=None`` (a baseline-only run).
+   subset of directions reproduces the full run). Left out with ``dit=None`` (a baseline-only run);
+4. **kept** — that same video with the guidance's covered pixels pasted back
+   (:func:`gsdit.dit.composite.keep_covered`, what ``gsdit generate --keep-covered`` writes; no second
+   generation).
 
 Each video is scored against the exact ground-truth novel view (``render_scene`` at camera
 c2w_src(t) · offset(t), time t) frame by frame: PSNR and SSIM over all pixels, covered pixels and hole pixels
@@ -21,8 +24,8 @@ c2w_src(t) · offset(t), time t) frame by frame: PSNR and SSIM over all pixels, 
 pooled over all pixels of a region of a run (one MSE per run). The paper's last-frame protocol compares
 each method's last frame (the arcball is back at the source camera) with the original last frame. The
 report (:class:`gsdit.eval.repair_report.RepairReport`) holds the mean, pooled, last-frame, per-direction
-and per-frame scores, the acceptance deltas of GS-DiT over the guidance, and a contact sheet
-(guidance | Telea | generated | ground truth).
+and per-frame scores, the acceptance deltas over the guidance of GS-DiT and of GS-DiT with the covered
+pixels kept, and a contact sheet (guidance | Telea | generated | covered kept | ground truth).
 
 The DiT's native size and frame count are its transformer config's ``sample_height`` / ``sample_width``
 (latent, × the VAE's spatial factor) and ``sample_frames``; ``size`` / ``frames`` override them (and are
@@ -43,6 +46,7 @@ import numpy as np
 
 from gsdit.camera import ARCBALL_DIRECTIONS, arcball
 from gsdit.dit.checks import check_device, check_frames, check_sampling, check_size, resolve_dit_source
+from gsdit.dit.composite import keep_covered
 from gsdit.dit.pairs import _synth_caption
 from gsdit.errors import InputError
 from gsdit.eval.image import psnr
@@ -368,6 +372,7 @@ def eval_repair(
                 videos["generated"] = _generate(pipe, plan.source, videos["guidance"], text, steps,
                                                 guidance_scale, gen_seed)  # fmt: skip
                 timing["generate"] += time.perf_counter() - t
+                videos["kept"] = keep_covered(videos["generated"], videos["guidance"], ~holes)
             t = time.perf_counter()
             scores = {m: score_video(videos[m], truth, out.alpha, src.rgb[-1]) for m in methods}
             runs.append(
@@ -480,5 +485,6 @@ def _thumb(W: int) -> int:
 
 def contact_sheet_rows(sheet: list[tuple[str, dict[str, np.ndarray]]]) -> list[tuple[str, np.ndarray]]:
     """Rows of the contact sheet: per chosen run, guidance | Telea | GS-DiT (when run) | ground truth."""
-    names = {"guidance": "guidance", "telea": "Telea", "generated": "GS-DiT", "truth": "truth"}
+    names = {"guidance": "guidance", "telea": "Telea", "generated": "GS-DiT", "kept": "covered kept",
+             "truth": "truth"}  # fmt: skip
     return [(f"{label} {names[m]}", videos[m]) for label, videos in sheet for m in names if m in videos]

@@ -48,7 +48,7 @@ __all__ = [
 
 REPAIR_FORMAT = "gsdit-eval-repair"
 VERSION = 1
-METHODS = ("guidance", "telea", "generated")
+METHODS = ("guidance", "telea", "generated", "kept")
 SCORES = ("psnr_all", "psnr_covered", "psnr_hole", "ssim_all", "ssim_covered", "ssim_hole")
 ACCEPTANCE = {"psnr_all_gain_db": 3.0, "psnr_hole_gain_db": 6.0, "psnr_covered_loss_db": 1.0}
 """Issue 14's bar for GS-DiT against its guidance (mean over frames): ≥ 3 dB over all pixels, ≥ 6 dB over
@@ -57,7 +57,7 @@ hole pixels, at most 1 dB lower over covered pixels; and, as a goal, a higher ho
 JSON_DIGITS = 6
 """Significant digits of the numbers in a written report (PSNR to ~1e-4 dB, SSIM to ~1e-6)."""
 
-_LABELS = {"guidance": "guidance", "telea": "Telea", "generated": "GS-DiT"}
+_LABELS = {"guidance": "guidance", "telea": "Telea", "generated": "GS-DiT", "kept": "GS-DiT, covered kept"}
 
 
 def nan_mean(values) -> float:
@@ -115,6 +115,7 @@ class RepairReport:
     seconds: float
     sheet: np.ndarray | None = field(default=None, repr=False)  # [H, W, 3] uint8, not in the JSON
     sheet_file: str | None = None
+    acceptance_kept: dict[str, Any] | None = None  # the same checks for GS-DiT with --keep-covered
 
     # ------------------------------------------------------------------ building
     @classmethod
@@ -161,6 +162,7 @@ class RepairReport:
             timings=dict(timings),
             seconds=float(seconds),
             sheet=sheet,
+            acceptance_kept=_acceptance(summary, "kept") if "kept" in methods else None,
         )
 
     # ------------------------------------------------------------------ JSON
@@ -207,6 +209,7 @@ class RepairReport:
             "summary": self.summary,
             "per_direction": self.per_direction,
             "acceptance": self.acceptance,
+            "acceptance_kept": self.acceptance_kept,
             "curves": self.curves,
             "coverage": self.coverage,
             "runs": self.runs,
@@ -230,6 +233,7 @@ class RepairReport:
             timings=doc["timings"],
             seconds=doc["seconds"],
             sheet_file=doc.get("sheet"),
+            acceptance_kept=doc.get("acceptance_kept"),
         )
 
     @classmethod
@@ -298,23 +302,12 @@ class RepairReport:
         )
 
     def _acceptance_lines(self) -> list[str]:
-        a = self.acceptance
-        if a is None:
+        if self.acceptance is None:
             return ["no GS-DiT in this run (--dit none): guidance and Telea only"]
-
-        def ok(flag: bool) -> str:
-            return "pass" if flag else "FAIL"
-
-        return [
-            f"all pixels: {_fmt(a['psnr_all_gain_db'], 2)} dB over the guidance (need ≥ "
-            f"{ACCEPTANCE['psnr_all_gain_db']:g}): {ok(a['pass']['psnr_all'])}",
-            f"hole pixels: {_fmt(a['psnr_hole_gain_db'], 2)} dB over the guidance (need ≥ "
-            f"{ACCEPTANCE['psnr_hole_gain_db']:g}): {ok(a['pass']['psnr_hole'])}",
-            f"covered pixels: {_fmt(a['psnr_covered_change_db'], 2)} dB against the guidance (need ≥ "
-            f"−{ACCEPTANCE['psnr_covered_loss_db']:g}): {ok(a['pass']['psnr_covered'])}",
-            f"hole SSIM: GS-DiT − Telea = {_fmt(a['ssim_hole_minus_telea'], 3)} (goal > 0): "
-            f"{'beats Telea' if a['pass']['ssim_hole_beats_telea'] else 'does not beat Telea'}",
-        ]
+        lines = _check_lines(self.acceptance, "GS-DiT")
+        if self.acceptance_kept is not None:
+            lines += _check_lines(self.acceptance_kept, "GS-DiT, covered kept (--keep-covered)")
+        return lines
 
     def table(self):
         """A rich Table: one row per method (mean over frames and runs; pooled hole PSNR; last frame)."""
@@ -419,8 +412,24 @@ def _md_table(header: list[str], rows: list[list[str]]) -> list[str]:
     return out + ["| " + " | ".join(r) + " |" for r in rows]
 
 
-def _acceptance(summary: dict[str, Any]) -> dict[str, Any]:
-    g, b = summary["generated"]["mean_over_frames"], summary["guidance"]["mean_over_frames"]
+def _check_lines(a: dict[str, Any], label: str) -> list[str]:
+    def ok(flag: bool) -> str:
+        return "pass" if flag else "FAIL"
+
+    return [
+        f"{label}, all pixels: {_fmt(a['psnr_all_gain_db'], 2)} dB over the guidance (need ≥ "
+        f"{ACCEPTANCE['psnr_all_gain_db']:g}): {ok(a['pass']['psnr_all'])}",
+        f"{label}, hole pixels: {_fmt(a['psnr_hole_gain_db'], 2)} dB over the guidance (need ≥ "
+        f"{ACCEPTANCE['psnr_hole_gain_db']:g}): {ok(a['pass']['psnr_hole'])}",
+        f"{label}, covered pixels: {_fmt(a['psnr_covered_change_db'], 2)} dB against the guidance (need ≥ "
+        f"−{ACCEPTANCE['psnr_covered_loss_db']:g}): {ok(a['pass']['psnr_covered'])}",
+        f"{label}, hole SSIM − Telea's = {_fmt(a['ssim_hole_minus_telea'], 3)} (goal > 0): "
+        f"{'beats Telea' if a['pass']['ssim_hole_beats_telea'] else 'does not beat Telea'}",
+    ]
+
+
+def _acceptance(summary: dict[str, Any], method: str = "generated") -> dict[str, Any]:
+    g, b = summary[method]["mean_over_frames"], summary["guidance"]["mean_over_frames"]
     t = summary["telea"]["mean_over_frames"]
     gain_all, gain_hole = _delta(g["psnr_all"], b["psnr_all"]), _delta(g["psnr_hole"], b["psnr_hole"])
     change_cov, ssim_vs_telea = (

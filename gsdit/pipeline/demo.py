@@ -1,5 +1,9 @@
 """The built-in demo: a synthetic dynamic scene re-shot with the paper's 8 arcball cameras and a dolly
-zoom."""
+zoom; with ``--generate`` every camera is then repaired by GS-DiT (by default the small GS-DiT shipped in
+``weights/gsdit-dit-cpu-small``, at its native size and window: 64×96, 17 frames) into ``generated.mp4``.
+
+The GS-DiT weights are loaded, and the size checked against them, before the scene is synthesised.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +11,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gsdit.camera import ARCBALL_DIRECTIONS, make_trajectory
+from gsdit.errors import InputError
 from gsdit.field import from_depth
-from gsdit.pipeline.options import OVERWRITE_HELP, Backend, opt
+from gsdit.pipeline.options import OVERWRITE_HELP, Backend, GenerateOptions, opt
 from gsdit.pipeline.outputs import check_output_dir
 from gsdit.pipeline.reshoot import ReshootResult, reshoot
 from gsdit.pipeline.sizes import check_frames, parse_size
 from gsdit.pipeline.trajectories import subject_depth
 from gsdit.synth import make_scene, render_scene, scene_clip
+from gsdit.utils.weights import DEFAULT_DIT_NAME, shipped_dit
 
 __all__ = ["DemoOptions", "run_demo"]
 
@@ -24,18 +30,59 @@ class DemoOptions:
 
     out: Path = opt(Path("outputs/demo"), "Output folder.", "--out")
     seed: int = opt(0, "Seed of the synthetic scene.")
-    frames: int = opt(49, "Number of frames (the paper uses 49).")
-    size: str = opt("320x512", "HEIGHTxWIDTH (the paper uses 320x512).")
+    frames: int | None = opt(
+        None, "Number of frames (default 49, as in the paper; with --generate the GS-DiT's window: 17)."
+    )
+    size: str | None = opt(
+        None, "HEIGHTxWIDTH (default 320x512, as in the paper; with --generate the GS-DiT's size: 64x96)."
+    )
     dolly: float = opt(0.4, "Dolly-zoom fraction of the subject distance.")
     backend: Backend = opt(Backend.auto, "Rasterizer backend.")
     overwrite: bool = opt(False, OVERWRITE_HELP)
+    generate: bool = opt(False, "Repair every camera with GS-DiT into generated.mp4 (see --dit).")
+    dit: str | None = opt(
+        None, f"GS-DiT for --generate: checkpoint folder or hub id (default: weights/{DEFAULT_DIT_NAME})."
+    )
+    steps: int = opt(25, "Denoising steps of --generate.")
+    guidance_scale: float = opt(6.0, "CFG weight of --generate.")
+    keep_covered: bool = opt(False, "With --generate: keep the render where covered, GS-DiT in the holes.")
+
+
+_PAPER_SIZE, _PAPER_FRAMES = (320, 512), 49
+
+
+def _load_dit(opts: DemoOptions):
+    """(GenerateOptions, source, pipeline, native (T, H, W)) of ``--generate``, checked and loaded."""
+    from gsdit.dit.generate import load_pipeline
+    from gsdit.eval.repair import native_shape
+    from gsdit.pipeline.generate import check_generate_options
+
+    dit = opts.dit if opts.dit is not None else str(shipped_dit())
+    gen = GenerateOptions(
+        dit=dit,
+        prompt="",
+        steps=opts.steps,
+        guidance_scale=opts.guidance_scale,
+        seed=opts.seed,
+        keep_covered=opts.keep_covered,
+    )
+    source = check_generate_options(gen)
+    pipe = load_pipeline(source, device=gen.device, dtype=gen.dtype)
+    return gen, source, pipe, native_shape(dict(pipe.transformer.config), pipe.vae_scale_factor_spatial)
 
 
 def run_demo(opts: DemoOptions, progress=None) -> ReshootResult:
     """Synthesise the scene (exact depth), lift it to a field, and render the paper's cameras."""
-    h, w = parse_size(opts.size)
-    frames = check_frames(opts.frames)
+    size, frames = parse_size(opts.size), check_frames(opts.frames)
     check_output_dir(opts.out, opts.overwrite)
+    dit = _load_dit(opts) if opts.generate else None
+    if dit is not None:  # the DiT's native shape unless given; GS-DiT's size rule before any work
+        native = dit[3]
+        size, frames = size or native[1:], frames or native[0]
+        if size[0] % 16 or size[1] % 16:
+            raise InputError(f"--generate needs --size divisible by 16, got {size[0]}x{size[1]}")
+    h, w = size or _PAPER_SIZE
+    frames = frames or _PAPER_FRAMES
     # 1. The scene, ray cast exactly: frames, metric depth, K, poses, object masks.
     task = progress.add_task("synthesise scene", total=1) if progress is not None else None
     scene = make_scene(seed=opts.seed, num_frames=frames, height=h, width=w)
@@ -49,6 +96,17 @@ def run_demo(opts: DemoOptions, progress=None) -> ReshootResult:
     specs = [f"arcball:{d}" for d in ARCBALL_DIRECTIONS] + [f"dolly-zoom:{opts.dolly}"]
     trajs = [make_trajectory(s, frames, clip.K, w, h, subject_depth=d0) for s in specs]
     # 4. Render every camera and write the output folder.
-    return reshoot(
+    result = reshoot(
         clip, field, trajs, opts.out, backend=opts.backend.value, progress=progress, overwrite=opts.overwrite
     )
+    # 5. --generate: GS-DiT on every camera, in windows of its native length.
+    if dit is not None:
+        from gsdit.dit.long import native_window, resolve_long_options
+        from gsdit.pipeline.generate import repair_cameras
+
+        gen, source, pipe, _ = dit
+        window, overlap = resolve_long_options(
+            None, None, gen.long_mode, native_window(pipe.transformer.config)
+        )
+        repair_cameras(clip, result, pipe, source, gen, window, overlap, progress)
+    return result

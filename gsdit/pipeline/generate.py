@@ -5,12 +5,15 @@ The weights are loaded first and the GS-DiT options and clip rules checked befor
 checkpoint, device, step count or window / overlap fails before minutes of work. A clip of any length is
 generated: one longer than the model's window runs in overlapping windows over the one guidance video
 rendered from the one field (:mod:`gsdit.dit.long`), and ``summary.json`` gets a ``generate`` entry with
-each camera's windows and seam ratios (:func:`gsdit.eval.seams.seam_report`).
+each camera's windows and seam ratios (:func:`gsdit.eval.seams.seam_report`). With ``--keep-covered``
+``generated.mp4`` is the render where the field covers the pixel and GS-DiT in the holes
+(:func:`gsdit.dit.composite.keep_covered`, from ``mask.mp4``), and ``generated_raw.mp4`` GS-DiT's own video.
 """
 
 from __future__ import annotations
 
 from gsdit.dit import checks as dit_checks
+from gsdit.dit.composite import keep_covered
 from gsdit.dit.generate import OFFLOAD_MODES, generate_videos, load_pipeline
 from gsdit.dit.long import check_long_options, native_window, resolve_long_options
 from gsdit.errors import InputError
@@ -33,7 +36,7 @@ from gsdit.pipeline.outputs import record_outputs
 from gsdit.pipeline.render import RenderJob, render
 from gsdit.pipeline.source import default_depth_model
 
-__all__ = ["GenerateOptions", "check_generate_options", "check_generate_clip", "generate"]
+__all__ = ["GenerateOptions", "check_generate_options", "check_generate_clip", "generate", "repair_cameras"]
 
 
 def check_generate_options(opts: GenerateOptions) -> str:
@@ -94,7 +97,15 @@ def generate(
         check_clip=check_generate_clip,
         depth_model=depth_model,
     )
-    clip, result = job.clip, job.result
+    repair_cameras(job.clip, job.result, pipe, source, gen, window, overlap, progress)
+    return job
+
+
+def repair_cameras(clip: Clip, result, pipe, source: str, gen: GenerateOptions, window: int, overlap: int,
+                   progress=None) -> dict:  # fmt: skip
+    """GS-DiT on every camera of a render folder (``result``: a ReshootResult): ``generated.mp4`` (and with
+    ``keep_covered`` ``generated_raw.mp4``) beside each ``guidance.mp4``, ``generated_contact_sheet.png``,
+    and the ``generate`` entry of ``summary.json``, which it returns."""
     # 3. GS-DiT on every camera, written next to its guidance video.
     rows = [("input", clip.frames)]
     task = progress.add_task("GS-DiT", total=len(result.cameras)) if progress is not None else None
@@ -115,6 +126,13 @@ def generate(
             long_mode=gen.long_mode,
         )
         video = long.frames
+        if gen.keep_covered:  # the raw video beside it; generated.mp4 keeps the render where covered
+            write_video(cam.folder / "generated_raw.mp4", video, clip.fps)
+            written.append(f"{cam.folder.name}/generated_raw.mp4")
+            mask, _ = read_video(cam.folder / "mask.mp4")
+            video = keep_covered(
+                video, guidance[:, : clip.height, : clip.width], mask[:, : clip.height, : clip.width]
+            )
         write_video(cam.folder / "generated.mp4", video, clip.fps)
         written.append(f"{cam.folder.name}/generated.mp4")
         cams.append(
@@ -140,7 +158,8 @@ def generate(
         "window": window,
         "overlap": overlap,
         "long_mode": gen.long_mode,
+        "keep_covered": gen.keep_covered,
         "cameras": cams,
     }
     record_outputs(result.out_dir, [*written, "generated_contact_sheet.png"], extra={"generate": summary})
-    return job
+    return summary

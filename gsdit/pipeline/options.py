@@ -199,6 +199,11 @@ class GenerateOptions:
         "Least overlap of consecutive windows in frames, 4m+1 (whole latent frames; default about a quarter "
         "window: 13 for 49).",
     )
+    keep_covered: bool = opt(
+        False,
+        "Keep the render where the field covers the pixel and use GS-DiT only in the holes (feathered); "
+        "the raw GS-DiT video is kept as generated_raw.mp4.",
+    )
     long_mode: str = opt(
         "condition",
         "Long clips: condition (each window continues the frames before it: they are inpainted in latent "

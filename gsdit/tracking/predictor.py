@@ -20,7 +20,6 @@ from __future__ import annotations
 import functools
 import logging
 import os
-import sysconfig
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -38,6 +37,7 @@ from gsdit.tracking.init import SparseGridTracks, lk_grid_tracks, nearest_dense
 from gsdit.tracking.model import D3DPT, FACTOR
 from gsdit.tracking.options import check_number
 from gsdit.tracking.weights import load_weights, weight_paths
+from gsdit.utils.weights import weight_dirs
 
 __all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME", "INIT_SOURCES"]
 
@@ -48,11 +48,8 @@ INIT_SOURCES = ("lk", "cotracker3")
 
 
 def _weight_dirs() -> list[Path]:
-    """Where shipped weights live: the repository's ``weights/`` (a source checkout or an editable
-    install), then ``<prefix>/share/gsdit/weights`` (a wheel install: pyproject's data-files)."""
-    repo = Path(__file__).resolve().parents[2] / "weights"
-    installed = Path(sysconfig.get_paths()["data"]) / "share" / "gsdit" / "weights"
-    return [repo, installed]
+    """Where shipped weights live (:func:`gsdit.utils.weights.weight_dirs`)."""
+    return weight_dirs()
 
 
 def default_weights(name: str = DEFAULT_WEIGHTS_NAME) -> Path:

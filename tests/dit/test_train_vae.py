@@ -141,11 +141,43 @@ def test_resumed_run_gives_the_same_next_losses_and_weights(tmp_path):
         (dict(block_channels=(8, 8)), "block_channels"),
         (dict(lr=float("nan")), "lr"),
         (dict(hole_prob=1.5), "hole_prob"),
+        (dict(init_from="/nonexistent/vae"), "init_from"),
     ],
 )
 def test_bad_options_are_refused(over, needle):
     with pytest.raises(InputError, match=needle):
         VAETrainConfig(**over)
+
+
+def test_a_widened_vae_starts_as_the_one_it_came_from_and_learns_on(tmp_path):
+    """init_from: more latent channels, zero decoder weights on the new ones -> the same reconstruction."""
+    from diffusers import AutoencoderKLCogVideoX
+
+    from gsdit.dit.vae_model import build_vae, init_from_vae
+
+    base = train_vae(VAETrainConfig(out=str(tmp_path / "base"), steps=4, **TINY), progress=False)
+    src = AutoencoderKLCogVideoX.from_pretrained(base / "vae").eval()
+    wide = build_vae((8, 8, 8), 1, 6, 2, (16, 24), seed=5)
+    assert init_from_vae(wide, str(base / "vae")) == {"copied": len(wide.state_dict()) - 37, "widened": 37}
+    wide.eval()
+    x = torch.from_numpy(eval_clip(2, 9, 16, 24))[None]
+    with torch.no_grad():
+        za, zb = src.encode(x).latent_dist.mode(), wide.encode(x).latent_dist.mode()
+        ya, yb = src.decode(za).sample, wide.decode(zb).sample
+    assert torch.equal(za, zb[:, :4]) and tuple(zb.shape[:2]) == (1, 6)
+    assert torch.allclose(ya, yb, atol=1e-5)
+    # a training run started from it: its first loss is the trained base's, not a random network's
+    cfg = {**TINY, "latent_channels": 6, "init_from": str(base / "vae")}
+    run = train_vae(VAETrainConfig(out=str(tmp_path / "wide"), steps=2, **cfg), progress=False)
+    fresh = train_vae(
+        VAETrainConfig(out=str(tmp_path / "fresh"), steps=2, **{**cfg, "init_from": ""}), progress=False
+    )
+    assert float(_rows(run)[1]["loss"]) < float(_rows(fresh)[1]["loss"])
+    # a VAE of other blocks, or with more latent channels than the new one, is refused
+    with pytest.raises(InputError, match="block_out_channels"):
+        init_from_vae(build_vae((8, 8, 16), 1, 6, 2, (16, 24)), str(base / "vae"))
+    with pytest.raises(InputError, match="more than"):
+        init_from_vae(build_vae((8, 8, 8), 1, 2, 2, (16, 24)), str(base / "vae"))
 
 
 needs_shipped = pytest.mark.skipif(not SHIPPED.is_dir(), reason="weights/gsdit-vae-cpu-small not present")

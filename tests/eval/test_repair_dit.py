@@ -14,6 +14,7 @@ from cli_run import run
 from PIL import Image
 
 from gsdit.camera import ARCBALL_DIRECTIONS, arcball
+from gsdit.dit.composite import keep_covered
 from gsdit.dit.generate import generate_from_guidance
 from gsdit.dit.pairs import _synth_caption
 from gsdit.dit.tiny import TinySpec, save_tiny_gsdit
@@ -34,12 +35,12 @@ def tiny_dit(tmp_path_factory):
     return save_tiny_gsdit(tmp_path_factory.mktemp("dit") / "tiny", spec)
 
 
-def test_cli_writes_one_report_with_all_three_methods(tmp_path, tiny_dit, capsys):
+def test_cli_writes_one_report_with_all_four_methods(tmp_path, tiny_dit, capsys):
     common = ["eval", "novel-view", "--data", "synth", "--videos", "1", "--directions", "left,up"]
     code, out, err = run([*common, "--dit", tiny_dit, "--steps", "1", "--json", tmp_path / "r.json"], capsys)
     assert code == 0, err
     doc = json.loads((tmp_path / "r.json").read_text())
-    assert doc["methods"] == ["guidance", "telea", "generated"]
+    assert doc["methods"] == ["guidance", "telea", "generated", "kept"]
     p = doc["protocol"]
     assert (p["frames"], p["size"], p["native_size"]) == (F, [H, W], True)
     assert p["sampling"]["steps"] == 1 and len(doc["runs"]) == 2
@@ -55,12 +56,14 @@ def test_cli_writes_one_report_with_all_three_methods(tmp_path, tiny_dit, capsys
         "psnr_covered",
         "ssim_hole_beats_telea",
     }
+    assert set(doc["acceptance_kept"]["pass"]) == set(doc["acceptance"]["pass"])
     md = (tmp_path / "r.md").read_text()
-    assert all(f"| {m} |" in md for m in ("guidance", "Telea (r = 3 px)", "GS-DiT"))
+    assert all(f"| {m} |" in md for m in ("guidance", "Telea (r = 3 px)", "GS-DiT", "GS-DiT, covered kept"))
+    assert "GS-DiT, covered kept (--keep-covered), all pixels" in md
     assert doc["sheet"] == "r.png" and "![contact sheet](r.png)" in md
     sheet = Image.open(tmp_path / "r.png")
     assert "GS-DiT" in out and "wrote" in out
-    # the same scenes without a DiT: the same guidance and Telea numbers, a sheet with 3 rows a run, not 4
+    # the same scenes without a DiT: the same guidance and Telea numbers, a sheet with 3 rows a run, not 5
     code, _, err = run(
         [*common, "--dit", "none", "--size", f"{H}x{W}", "--frames", F, "--json", tmp_path / "b.json"], capsys
     )
@@ -100,3 +103,10 @@ def test_generated_scores_match_an_independent_generation(tiny_dit):
         ssim(gen[-1] / 255.0, src.rgb[-1] / 255.0, covered), rel=1e-5
     )
     assert rep.protocol["sampling"]["dtype"] == "float32" and rep.acceptance is not None
+    # "kept": the same generated frames with the guidance's covered pixels pasted back
+    holes = render_field(from_depth(src.rgb, src.depth, K), traj).alpha < 0.5
+    kept = keep_covered(gen, guidance, ~holes)
+    for t in (0, F // 2, F - 1):
+        assert run_["methods"]["kept"]["per_frame"]["psnr_all"][t] == pytest.approx(
+            psnr(kept[t] / 255.0, truth[t] / 255.0), rel=1e-5
+        )

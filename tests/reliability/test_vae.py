@@ -75,3 +75,24 @@ def test_resume_with_unreadable_config_refused(tmp_path, capsys):
 def test_out_is_a_file_refused(tmp_path, capsys):
     (tmp_path / "run").write_text("not a folder")
     assert_refused(_argv(tmp_path), tmp_path, capsys, "is a file")
+
+
+@pytest.mark.parametrize(
+    "value, needle",
+    [("/nonexistent/vae", "init_from"), ("[1, 2]", "init_from")],
+)
+def test_init_from_that_is_no_vae_folder_refused(tmp_path, capsys, value, needle):
+    """``init_from`` (new): a path without a VAE config, or a value that is no path (clean: new option)."""
+    assert_refused(_argv(tmp_path, "--set", f"init_from={value}"), tmp_path, capsys, needle)
+
+
+def test_init_from_a_vae_of_other_blocks_refused(tmp_path, capsys):
+    """The VAE to start from must have the run's blocks; refused before a checkpoint is written."""
+    from gsdit.dit.vae_model import build_vae
+
+    src = tmp_path / "src"
+    build_vae((8, 8, 8), 1, 4, 2, (16, 24)).save_pretrained(src)
+    argv = _argv(tmp_path, "--set", f"init_from={src}", "--set", "block_channels=[8, 8, 16]")
+    argv += ["--set", "norm_groups=2", "--set", "latent_channels=4", "--set", "size=[16, 24]"]
+    argv += ["--set", "crop=[16, 24]"]
+    assert_refused(argv, tmp_path, capsys, "block_out_channels")

@@ -1,0 +1,66 @@
+"""`gsdit demo --generate`: the demo's cameras repaired by a GS-DiT at its native size (a tiny random one
+here, so only the wiring is checked), and `--keep-covered`'s paste-back of the render."""
+
+import json
+
+import numpy as np
+from cli_run import run
+from harness import assert_refused
+
+from gsdit.io.video import read_video
+
+
+def test_demo_generate_uses_the_dit_native_size_and_keeps_covered_pixels(tmp_path, capsys):
+    from gsdit.dit.tiny import save_tiny_gsdit
+
+    dit = save_tiny_gsdit(tmp_path / "dit")
+    native = json.loads((dit / "transformer" / "config.json").read_text())
+    out = tmp_path / "demo"
+    code, _, err = run(
+        ["demo", "--generate", "--dit", dit, "--steps", 1, "--keep-covered", "--out", out], capsys
+    )
+    assert code == 0, err
+    T, H, W = native["sample_frames"], 8 * native["sample_height"], 8 * native["sample_width"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["generate"]["cameras"]) == 9 and summary["generate"]["keep_covered"] is True
+    for cam in ("arcball-left-30", "dolly-zoom-0.4"):
+        gen, _ = read_video(out / cam / "generated.mp4")
+        raw, _ = read_video(out / cam / "generated_raw.mp4")
+        guide, _ = read_video(out / cam / "guidance.mp4")
+        mask, _ = read_video(out / cam / "mask.mp4")
+        assert gen.shape == raw.shape == guide.shape == (T, H, W, 3)
+        # away from hole borders the written video is the render, in the holes GS-DiT's own frames
+        # (both through lossy mp4 coding, hence the tolerance)
+        covered = mask[..., 0] >= 128
+        deep = covered.copy()
+        deep[:, 1:-1, 1:-1] &= covered[:, :-2, 1:-1] & covered[:, 2:, 1:-1]
+        deep[:, 1:-1, 1:-1] &= covered[:, 1:-1, :-2] & covered[:, 1:-1, 2:]
+        d_guide = np.abs(gen.astype(int) - guide)[deep].mean()
+        d_raw = np.abs(raw.astype(int) - guide)[deep].mean()
+        assert d_guide < 8 and d_raw > 3 * d_guide
+        assert f"{cam}/generated_raw.mp4" in summary["files"]
+
+
+def test_demo_generate_refuses_a_missing_dit_before_any_work(tmp_path, capsys):
+    argv = ["demo", "--generate", "--dit", tmp_path / "no-such-dit", "--out", tmp_path / "demo"]
+    assert_refused(argv, tmp_path, capsys, "--dit", "does not exist")
+
+
+def test_demo_generate_refuses_a_size_gsdit_cannot_take(tmp_path, capsys):
+    from gsdit.dit.tiny import save_tiny_gsdit
+
+    dit = save_tiny_gsdit(tmp_path / "dit")
+    argv = ["demo", "--generate", "--dit", dit, "--size", "40x56", "--out", tmp_path / "demo"]
+    assert_refused(argv, tmp_path, capsys, "--size", "16")
+
+
+def test_the_default_dit_is_the_shipped_one_unless_gsdit_weights_says_otherwise(tmp_path, monkeypatch):
+    from paths import REPO
+
+    from gsdit.utils.weights import shipped_dit
+
+    monkeypatch.delenv("GSDIT_WEIGHTS", raising=False)
+    if (REPO / "weights" / "gsdit-dit-cpu-small" / "model_index.json").is_file():
+        assert shipped_dit() == REPO / "weights" / "gsdit-dit-cpu-small"
+    monkeypatch.setenv("GSDIT_WEIGHTS", str(tmp_path))
+    assert shipped_dit() == tmp_path / "gsdit-dit-cpu-small"
