@@ -7,6 +7,7 @@ The GS-DiT weights are loaded, and the size checked against them, before the sce
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,7 +45,7 @@ class DemoOptions:
         None, f"GS-DiT for --generate: checkpoint folder or hub id (default: weights/{DEFAULT_DIT_NAME})."
     )
     steps: int = opt(25, "Denoising steps of --generate.")
-    guidance_scale: float = opt(6.0, "CFG weight of --generate.")
+    guidance_scale: float = opt(1.0, "CFG weight of --generate (1: no CFG, half the time).")
     keep_covered: bool = opt(False, "With --generate: keep the render where covered, GS-DiT in the holes.")
 
 
@@ -60,7 +61,7 @@ def _load_dit(opts: DemoOptions):
     dit = opts.dit if opts.dit is not None else str(shipped_dit())
     gen = GenerateOptions(
         dit=dit,
-        prompt="",
+        prompt="",  # replaced by the scene's caption (the training pairs' kind) once the scene exists
         steps=opts.steps,
         guidance_scale=opts.guidance_scale,
         seed=opts.seed,
@@ -102,9 +103,11 @@ def run_demo(opts: DemoOptions, progress=None) -> ReshootResult:
     # 5. --generate: GS-DiT on every camera, in windows of its native length.
     if dit is not None:
         from gsdit.dit.long import native_window, resolve_long_options
+        from gsdit.dit.pairs import _synth_caption as synth_caption
         from gsdit.pipeline.generate import repair_cameras
 
         gen, source, pipe, _ = dit
+        gen = dataclasses.replace(gen, prompt=synth_caption(scene))
         window, overlap = resolve_long_options(
             None, None, gen.long_mode, native_window(pipe.transformer.config)
         )

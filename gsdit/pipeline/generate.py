@@ -152,6 +152,7 @@ def repair_cameras(clip: Clip, result, pipe, source: str, gen: GenerateOptions, 
         save_contact_sheet(tmp, rows)
     summary = {
         "dit": str(gen.dit),
+        "prompt": gen.prompt,
         "steps": gen.steps,
         "guidance_scale": gen.guidance_scale,
         "seed": gen.seed,

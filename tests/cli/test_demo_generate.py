@@ -22,7 +22,9 @@ def test_demo_generate_uses_the_dit_native_size_and_keeps_covered_pixels(tmp_pat
     assert code == 0, err
     T, H, W = native["sample_frames"], 8 * native["sample_height"], 8 * native["sample_width"]
     summary = json.loads((out / "summary.json").read_text())
-    assert len(summary["generate"]["cameras"]) == 9 and summary["generate"]["keep_covered"] is True
+    g = summary["generate"]
+    assert len(g["cameras"]) == 9 and g["keep_covered"] is True and g["guidance_scale"] == 1.0
+    assert g["prompt"].startswith("a room with a patterned floor")  # the scene caption, as in training
     for cam in ("arcball-left-30", "dolly-zoom-0.4"):
         gen, _ = read_video(out / cam / "generated.mp4")
         raw, _ = read_video(out / cam / "generated_raw.mp4")
