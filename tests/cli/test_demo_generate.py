@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 from cli_run import run
-from harness import assert_refused
 
 from gsdit.io.video import read_video
 
@@ -41,19 +40,6 @@ def test_demo_generate_uses_the_dit_native_size_and_keeps_covered_pixels(tmp_pat
         d_raw = np.abs(raw.astype(int) - guide)[deep].mean()
         assert d_guide < 8 and d_raw > 3 * d_guide
         assert f"{cam}/generated_raw.mp4" in summary["files"]
-
-
-def test_demo_generate_refuses_a_missing_dit_before_any_work(tmp_path, capsys):
-    argv = ["demo", "--generate", "--dit", tmp_path / "no-such-dit", "--out", tmp_path / "demo"]
-    assert_refused(argv, tmp_path, capsys, "--dit", "does not exist")
-
-
-def test_demo_generate_refuses_a_size_gsdit_cannot_take(tmp_path, capsys):
-    from gsdit.dit.tiny import save_tiny_gsdit
-
-    dit = save_tiny_gsdit(tmp_path / "dit")
-    argv = ["demo", "--generate", "--dit", dit, "--size", "40x56", "--out", tmp_path / "demo"]
-    assert_refused(argv, tmp_path, capsys, "--size", "16")
 
 
 def test_the_default_dit_is_the_shipped_one_unless_gsdit_weights_says_otherwise(tmp_path, monkeypatch):

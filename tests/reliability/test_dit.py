@@ -566,3 +566,18 @@ def test_generate_missing_dit_library(tmp_path):
     """load_pipeline / generate_from_guidance with a missing checkpoint (clean before)."""
     with pytest.raises(InputError, match="does not exist"):
         load_pipeline(tmp_path / "missing", device="cpu")
+
+
+def test_demo_generate_refuses_a_missing_dit_before_any_work(tmp_path, capsys):
+    """``demo --generate`` (new): a --dit path that does not exist, before the scene is made (clean: new)."""
+    argv = ["demo", "--generate", "--dit", tmp_path / "no-such-dit", "--out", tmp_path / "demo"]
+    assert_refused(argv, tmp_path, capsys, "--dit", "does not exist")
+
+
+def test_demo_generate_refuses_a_size_gsdit_cannot_take(tmp_path, capsys):
+    """``demo --generate --size`` not divisible by 16: refused after loading, before any rendering (new)."""
+    from gsdit.dit.tiny import save_tiny_gsdit
+
+    dit = save_tiny_gsdit(tmp_path / "dit")
+    argv = ["demo", "--generate", "--dit", dit, "--size", "40x56", "--out", tmp_path / "demo"]
+    assert_refused(argv, tmp_path, capsys, "--size", "16")
