@@ -16,7 +16,8 @@ Loss per step, on [-1, 1] pixels, of the reconstruction of a posterior draw thro
 
 with ∇ the horizontal and vertical finite differences. AdamW; the learning rate warms up linearly over
 ``warmup_steps`` and follows a cosine down to ``min_lr_ratio`` × ``lr`` at ``steps``. The forward runs under
-bfloat16 autocast (``bf16``; oneDNN/AMX convolutions, ~1.7× faster here), weights and optimiser in float32.
+bfloat16 autocast (``bf16``; oneDNN/AMX convolutions, ~1.7× faster on an AMX CPU), weights and optimiser in
+float32; ``bf16="auto"`` (the default) uses it only where the CPU has native bfloat16 (:func:`cpu_bf16_fast`).
 The shipped run (``weights/gsdit-vae-cpu-small.md``): the defaults with ``threads=1``, 2,000 steps in 59 min.
 
 Run folder::
@@ -76,7 +77,7 @@ from gsdit.utils.curves import plot_curves
 from gsdit.utils.overrides import parse_overrides
 from gsdit.utils.progress import make_progress
 
-__all__ = ["VAETrainConfig", "DEFAULT_RUN", "VAL_OFFSET", "train_vae", "main"]
+__all__ = ["VAETrainConfig", "DEFAULT_RUN", "VAL_OFFSET", "cpu_bf16_fast", "train_vae", "main"]
 
 logger = logging.getLogger(__name__)
 
@@ -119,7 +120,7 @@ class VAETrainConfig:
     eval_num: int = 16
     save_every: int = 100
     log_every: int = 10
-    bf16: bool = True  # bfloat16 autocast of the training forward (oneDNN/AMX convolutions; fp32 weights)
+    bf16: bool | str = "auto"  # bfloat16 autocast of the forward (fp32 weights); "auto": where oneDNN has it
     threads: int = 0  # torch CPU threads (0: torch's default)
     stop_after: int = 0  # stop (with a checkpoint) after this many steps of this call; 0: run to `steps`
     init_from: str = ""  # a trained VAE folder to start from (latent channels may widen: init_from_vae)
@@ -134,8 +135,8 @@ class VAETrainConfig:
             raise InputError(f"{what} init_from must be a VAE folder path, got {self.init_from!r}")
         if self.init_from and not (Path(self.init_from).expanduser() / "config.json").is_file():
             raise InputError(f"{what} init_from {self.init_from}: not a VAE folder (no config.json)")
-        if not isinstance(self.bf16, bool):
-            raise InputError(f"{what} bf16 must be true or false, got {self.bf16!r}")
+        if not isinstance(self.bf16, bool) and self.bf16 != "auto":
+            raise InputError(f"{what} bf16 must be true, false or auto, got {self.bf16!r}")
         self.size, self.crop = _pair(what, "size", self.size), _pair(what, "crop", self.crop)
         if not isinstance(self.block_channels, list | tuple) or len(self.block_channels) < 3:
             raise InputError(f"{what} block_channels must be a list of >= 3 channel counts")
@@ -177,6 +178,15 @@ _RANGES: dict[str, tuple[bool, float, bool]] = {
     **{k: (False, 0.0, False) for k in ("weight_decay", "l1_weight", "mse_weight", "grad_weight")},
     "kl_weight": (False, 0.0, False),
 }
+
+
+def cpu_bf16_fast() -> bool:
+    """Whether this CPU runs oneDNN's bfloat16 kernels natively (AVX-512 BF16 or AMX). Elsewhere (AVX2 only)
+    bfloat16 autocast is emulated: measured ~50× slower per VAE step on a 2-core AMD EPYC."""
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
 
 
 def _pair(what: str, name: str, v) -> tuple[int, int]:
@@ -297,6 +307,7 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
     cpu0 = time.process_time() - (
         float(rows[-1].get("cpu_s") or 0.0) if rows else 0.0
     )  # CPU seconds of this process
+    bf16 = cpu_bf16_fast() if cfg.bf16 == "auto" else cfg.bf16
     window: dict[str, list[float]] = {}
     end = cfg.steps if not cfg.stop_after else min(cfg.steps, start + cfg.stop_after)
     step = start
@@ -310,7 +321,7 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
                 )
             )  # fmt: skip
             gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
                 rec, posterior = reconstruct(vae, x, sample=True, generator=gen)
             rec = rec.float()
             loss, terms = _loss(cfg, rec, x, posterior)
