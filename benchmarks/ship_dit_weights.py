@@ -5,9 +5,10 @@
 The folder is the GS-DiT checkpoint layout (gsdit/dit/README.md, "Checkpoint format"): ``gsdit.json``,
 ``model_index.json``, ``transformer/`` and the run base's ``vae/`` (the small VAE with the measured
 ``scaling_factor``), ``text_encoder/``, ``tokenizer/``, ``scheduler/``. ``gsdit.json``'s ``base_model``
-(a path inside the run folder) is replaced by ``vae_source`` (the VAE the run was given). Beside it go the
-run's ``config.yaml``, ``train_log.csv``, ``loss_curve.png`` and ``final_eval.json``. The copy is loaded
-back with :func:`gsdit.dit.generate.load_pipeline` and must stay under 50 MB.
+(a path inside the run folder) is replaced by the VAE the run was given. Beside it go the run's
+``config.yaml`` (as ``train_config.yaml``, with the home folder as ``~`` and repository paths relative),
+``train_log.csv``, ``loss_curve.png`` and ``final_eval.json``. The copy is loaded back with
+:func:`gsdit.dit.generate.load_pipeline` and must stay under 50 MB.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import yaml
 
 from gsdit.dit.checkpoint import read_meta, write_meta
 from gsdit.errors import InputError
+from gsdit.utils.jsonable import portable_paths
 
 ROOT = Path(__file__).resolve().parents[1] / "weights"
 
@@ -41,8 +43,10 @@ def main(argv: list[str] | None = None) -> None:
     shutil.copytree(final, dst)
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     meta = read_meta(dst)
-    write_meta(dst, dataclasses.replace(meta, base_model=cfg.get("vae_path")))
-    shutil.copyfile(run / "config.yaml", dst / "train_config.yaml")
+    write_meta(dst, dataclasses.replace(meta, base_model=portable_paths(cfg.get("vae_path"), ROOT.parent)))
+    # the resolved config with this machine's folders written portably (~, relative to the repository)
+    shipped_cfg = portable_paths(cfg, ROOT.parent)
+    (dst / "train_config.yaml").write_text(yaml.safe_dump(shipped_cfg, sort_keys=False))
     shutil.copyfile(run / "logs" / "train_log.csv", dst / "train_log.csv")
     for f in ("loss_curve.png", "final_eval.json"):
         if (run / f).is_file():
