@@ -24,6 +24,7 @@ from gsdit.errors import InputError
 __all__ = [
     "OFFLOAD_MODES",
     "load_pipeline",
+    "effective_guidance_scale",
     "generate_from_guidance",
     "generate_videos",
     "check_generate_options",
@@ -90,6 +91,19 @@ def generate_from_guidance(
     return [v.frames for v in generate_videos(guidance_videos, dit_path, *args, **kwargs)]
 
 
+def effective_guidance_scale(prompt: str | None, negative_prompt: str | None, guidance_scale: float) -> float:
+    """1.0 when classifier-free guidance cannot change the result, else ``guidance_scale``.
+
+    GS-DiT conditions both CFG branches on the render; they differ only in the text. With the prompt equal to
+    the negative prompt (both empty by default, as in ``gsdit generate`` without ``--prompt``) the two noise
+    predictions are the same, ``uncond + s · (cond − uncond) = cond``, so the second transformer pass per
+    step is skipped: the same video in half the time.
+    """
+    if guidance_scale > 1.0 and (prompt or "") == (negative_prompt or ""):
+        return 1.0
+    return guidance_scale
+
+
 def generate_videos(
     guidance_videos: list[np.ndarray],  # each [F, H, W, 3] uint8, any F >= 1, H, W multiples of 16
     dit_path: str | Path,
@@ -137,6 +151,9 @@ def generate_videos(
     pipe.set_progress_bar_config(disable=not progress)
     outs = []
     for i, (video, text) in enumerate(zip(guidance_videos, prompts, strict=True)):
+        scale = effective_guidance_scale(text, negative_prompt, guidance_scale)
+        if scale != guidance_scale:
+            logger.info("video %d: CFG skipped (prompt = negative prompt: both branches are the same)", i)
         try:
             out = generate_video(
                 pipe,
@@ -148,7 +165,7 @@ def generate_videos(
                 prompt=text,
                 negative_prompt=negative_prompt,
                 num_inference_steps=num_inference_steps,
-                guidance_scale=guidance_scale,
+                guidance_scale=scale,
             )
         except ValueError as e:
             raise InputError(f"guidance video {i}: {e}") from None

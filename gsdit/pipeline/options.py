@@ -182,7 +182,10 @@ class GenerateOptions:
     prompt: str = opt("", "Text prompt (default: empty).")
     negative_prompt: str | None = opt(None, "Negative prompt for classifier-free guidance.")
     steps: int = opt(50, "Denoising steps.")
-    guidance_scale: float = opt(6.0, "CFG weight on the text; the render conditions both branches.")
+    guidance_scale: float = opt(
+        6.0,
+        "CFG weight on the text; the render conditions both branches (skipped if prompt = negative prompt).",
+    )
     seed: int = opt(0, "Seed (camera i uses seed + i).")
     offload: str = opt("none", "CPU offload: none, model (24 GB cards, with --vae-tiling), sequential.")
     vae_tiling: bool = opt(False, "Decode the VAE in spatial tiles (lower peak memory).")

@@ -304,3 +304,35 @@ def test_pipeline_refuses_a_bad_prefix(pipe):
     ]:
         with pytest.raises(ValueError, match=match):
             pipe(g, num_inference_steps=1, prefix_latents=prefix, output_type="latent")
+
+
+def test_cfg_with_the_prompt_equal_to_the_negative_prompt_is_skipped_without_changing_the_video(tmp_path):
+    """Both CFG branches see the same render and the same text: one pass per step gives the same frames."""
+    from gsdit.dit.generate import effective_guidance_scale, generate_videos, load_pipeline
+    from gsdit.dit.long import generate_video
+    from gsdit.dit.tiny import save_tiny_gsdit
+
+    assert effective_guidance_scale("", None, 6.0) == 1.0
+    assert effective_guidance_scale(None, "", 6.0) == 1.0
+    assert effective_guidance_scale("a cat", None, 6.0) == 6.0
+    assert effective_guidance_scale("a cat", "a cat", 6.0) == 1.0
+    assert effective_guidance_scale("", None, 1.0) == 1.0
+    pipe = load_pipeline(save_tiny_gsdit(tmp_path / "dit"), device="cpu")
+    T = pipe.transformer.config.sample_frames
+    H, W = 8 * pipe.transformer.config.sample_height, 8 * pipe.transformer.config.sample_width
+    guide = np.random.default_rng(0).integers(0, 256, (T, H, W, 3), dtype=np.uint8)
+    sizes = []
+
+    def batch(module, args, kwargs):
+        sizes.append(int((kwargs.get("hidden_states") if "hidden_states" in kwargs else args[0]).shape[0]))
+
+    hook = pipe.transformer.register_forward_pre_hook(batch, with_kwargs=True)
+    full = generate_video(pipe, guide, seed=3, prompt="", num_inference_steps=2, guidance_scale=6.0).frames
+    assert sizes == [2, 2]  # CFG: the conditional and unconditional branch in one doubled batch per step
+    sizes.clear()
+    (fast,) = generate_videos(
+        [guide], None, prompt="", num_inference_steps=2, guidance_scale=6.0, seed=3, pipe=pipe
+    )
+    hook.remove()
+    assert sizes == [1, 1]  # skipped: one branch per step
+    assert np.abs(fast.frames.astype(int) - full).max() <= 1
