@@ -21,6 +21,7 @@ import re
 import socket
 import threading
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlparse
 
 from gsdit.errors import InputError
@@ -34,6 +35,7 @@ __all__ = [
     "looks_like_path",
     "resolve_dit_source",
     "check_generate_options",
+    "native_shape",
 ]
 
 _HUB_ID = re.compile(r"[A-Za-z0-9][\w.-]*/[A-Za-z0-9][\w.-]*")
@@ -140,3 +142,19 @@ def check_generate_options(steps: int, guidance_scale: float, device, dit) -> st
     check_sampling(steps, guidance_scale)
     check_device(device)
     return resolve_dit_source(dit)
+
+
+def native_shape(transformer_config: dict[str, Any], vae_scale: int = 8) -> tuple[int, int, int]:
+    """(frames, height, width) in pixels a transformer was built for: ``sample_frames`` and the latent
+    ``sample_height`` / ``sample_width`` × the VAE's spatial factor."""
+    try:
+        c = transformer_config
+        return (
+            int(c["sample_frames"]),
+            int(c["sample_height"]) * vae_scale,
+            int(c["sample_width"]) * vae_scale,
+        )
+    except (KeyError, TypeError, ValueError) as e:
+        raise InputError(
+            f"the DiT's transformer config has no usable sample sizes ({e}): pass --size, --frames"
+        ) from None

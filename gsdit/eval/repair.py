@@ -45,7 +45,14 @@ import cv2
 import numpy as np
 
 from gsdit.camera import ARCBALL_DIRECTIONS, arcball
-from gsdit.dit.checks import check_device, check_frames, check_sampling, check_size, resolve_dit_source
+from gsdit.dit.checks import (
+    check_device,
+    check_frames,
+    check_sampling,
+    check_size,
+    native_shape,
+    resolve_dit_source,
+)
 from gsdit.dit.composite import keep_covered
 from gsdit.dit.pairs import _synth_caption
 from gsdit.errors import InputError
@@ -123,22 +130,6 @@ def parse_directions(directions: str | list[str] | tuple[str, ...] | None) -> tu
             f"{directions!r}"
         )
     return tuple(items)
-
-
-def native_shape(transformer_config: dict[str, Any], vae_scale: int = _VAE_SCALE) -> tuple[int, int, int]:
-    """(frames, height, width) in pixels a transformer was built for: ``sample_frames`` and the latent
-    ``sample_height`` / ``sample_width`` × the VAE's spatial factor."""
-    try:
-        c = transformer_config
-        return (
-            int(c["sample_frames"]),
-            int(c["sample_height"]) * vae_scale,
-            int(c["sample_width"]) * vae_scale,
-        )
-    except (KeyError, TypeError, ValueError) as e:
-        raise InputError(
-            f"the DiT's transformer config has no usable sample sizes ({e}): pass --size, --frames"
-        ) from None
 
 
 def _read_json(path: Path) -> dict[str, Any] | None:

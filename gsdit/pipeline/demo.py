@@ -54,8 +54,8 @@ _PAPER_SIZE, _PAPER_FRAMES = (320, 512), 49
 
 def _load_dit(opts: DemoOptions):
     """(GenerateOptions, source, pipeline, native (T, H, W)) of ``--generate``, checked and loaded."""
+    from gsdit.dit.checks import native_shape
     from gsdit.dit.generate import load_pipeline
-    from gsdit.eval.repair import native_shape
     from gsdit.pipeline.generate import check_generate_options
 
     dit = opts.dit if opts.dit is not None else str(shipped_dit())

@@ -5,12 +5,17 @@ The weights are loaded first and the GS-DiT options and clip rules checked befor
 checkpoint, device, step count or window / overlap fails before minutes of work. A clip of any length is
 generated: one longer than the model's window runs in overlapping windows over the one guidance video
 rendered from the one field (:mod:`gsdit.dit.long`), and ``summary.json`` gets a ``generate`` entry with
-each camera's windows and seam ratios (:func:`gsdit.eval.seams.seam_report`). With ``--keep-covered``
+each camera's windows and seam ratios (:func:`gsdit.eval.seams.seam_report`). Without ``--size`` the clip is
+resized and centre-cropped to the GS-DiT's native size (its transformer's ``sample_height`` /
+``sample_width`` × the VAE factor: 64×96 for the shipped small model). With ``--keep-covered``
 ``generated.mp4`` is the render where the field covers the pixel and GS-DiT in the holes
 (:func:`gsdit.dit.composite.keep_covered`, from ``mask.mp4``), and ``generated_raw.mp4`` GS-DiT's own video.
 """
 
 from __future__ import annotations
+
+import dataclasses
+import logging
 
 from gsdit.dit import checks as dit_checks
 from gsdit.dit.composite import keep_covered
@@ -35,6 +40,8 @@ from gsdit.pipeline.options import (
 from gsdit.pipeline.outputs import record_outputs
 from gsdit.pipeline.render import RenderJob, render
 from gsdit.pipeline.source import default_depth_model
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["GenerateOptions", "check_generate_options", "check_generate_clip", "generate", "repair_cameras"]
 
@@ -85,6 +92,10 @@ def generate(
     window, overlap = resolve_long_options(
         gen.window, gen.overlap, gen.long_mode, native_window(pipe.transformer.config)
     )
+    if clip_opts.size is None:  # no --size: the DiT's native size (the clip is resized and centre-cropped)
+        _, H, W = dit_checks.native_shape(dict(pipe.transformer.config), pipe.vae_scale_factor_spatial)
+        clip_opts = dataclasses.replace(clip_opts, size=f"{H}x{W}")
+        logger.info("no --size: generating at the GS-DiT's native %dx%d", H, W)
     # 2. The guidance videos (the output folder of `gsdit render`).
     job = render(
         clip_opts,

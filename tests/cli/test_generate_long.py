@@ -29,7 +29,7 @@ def test_generate_a_clip_longer_than_one_window(long_clip, tmp_path, capsys, mod
     dit = save_tiny_gsdit(tmp_path / "dit")
     out = tmp_path / "gen"
     argv = ["generate", long_clip / "clip.mp4", "--depth", long_clip / "depth.npy", "-t", "orbit:left:10"]
-    argv += ["--dit", dit, "--steps", 1, "--overlap", 5, "--long-mode", mode, "--out", out]
+    argv += ["--dit", dit, "--steps", 1, "--overlap", 5, "--long-mode", mode, "--size", "32x48", "--out", out]
     code, _, err = run(argv, capsys)
     assert code == 0, err
     gen, _ = read_video(out / "orbit-left-10" / "generated.mp4")
@@ -44,3 +44,27 @@ def test_generate_a_clip_longer_than_one_window(long_clip, tmp_path, capsys, mod
     assert len(seams["seams"]) == 4 and len(seams["differences"]) == 22
     assert all(s["ratio"] is not None and s["ratio"] > 0 for s in seams["seams"])
     assert "orbit-left-10/generated.mp4" in summary["files"]
+
+
+def test_without_size_the_clip_is_generated_at_the_dit_native_size(long_clip, tmp_path, capsys):
+    from gsdit.dit.tiny import TinySpec, save_tiny_gsdit
+
+    dit = save_tiny_gsdit(
+        tmp_path / "dit", TinySpec(num_layers=1, sample_height=2, sample_width=4, sample_frames=9)
+    )
+    out = tmp_path / "gen"
+    argv = [
+        "generate",
+        long_clip / "clip.mp4",
+        "--depth",
+        long_clip / "depth.npy",
+        "-t",
+        "static",
+        "--frames",
+        9,
+    ]
+    code, _, err = run([*argv, "--dit", dit, "--steps", 1, "--out", out], capsys)
+    assert code == 0, err
+    gen, _ = read_video(out / "static" / "generated.mp4")
+    guide, _ = read_video(out / "static" / "guidance.mp4")
+    assert gen.shape == guide.shape == (9, 16, 32, 3)  # latent 2x4 x the VAE's 8, not the clip's 32x48
