@@ -116,12 +116,37 @@ def run_mode(args, clip: Path, depth: Path | None, dit: Path, mode: str, out: Pa
         "windows": cam["windows"],
         "within_median": seams["within_median"],
         "max_ratio": seams["max_ratio"],
+        "phase_medians": seams["phase_medians"],
+        "max_phase_ratio": seams["max_phase_ratio"],
+        "single_window_ratio": single_window_ratio(seams),
         "passes": (seams["max_ratio"] is not None and seams["max_ratio"] <= BAR) if judge else None,
         "seams": [
-            {k: s[k] for k in ("windows", "frames", "pairs", "max_difference", "ratio", "mean_ratio")}
+            {
+                k: s[k]
+                for k in (
+                    "windows",
+                    "frames",
+                    "pairs",
+                    "max_difference",
+                    "ratio",
+                    "mean_ratio",
+                    "phase_ratio",
+                )
+            }
             for s in seams["seams"]
         ],
     }
+
+
+def single_window_ratio(seams: dict) -> float | None:
+    """The plain seam ratio's reading where there is no seam: the largest inside-window difference over the
+    inside-window median (what the VAE's 4-frame rhythm alone gives the max-over-median measure)."""
+    d = np.asarray(seams["differences"])
+    inside = np.ones(len(d), bool)
+    for s in seams["seams"]:
+        inside[s["pairs"][0] : s["pairs"][1] + 1] = False
+    m = seams["within_median"]
+    return float(d[inside].max() / m) if inside.any() and m else None
 
 
 def write_markdown(doc: dict, path: Path) -> None:
@@ -135,11 +160,14 @@ def write_markdown(doc: dict, path: Path) -> None:
         f"seed {doc['seed']}; {doc['device']}.",
         "",
         "Seam ratio = the largest frame-to-frame mean absolute difference over the pairs touching the frames "
-        "two windows share, over the median difference inside the windows (bar: ≤ 1.5 at every seam).",
+        "two windows share, over the median difference inside the windows (bar: ≤ 1.5 at every seam). "
+        "Phase-matched ratio = the same with each pair compared with the inside-window pairs at the same "
+        "position in the VAE's 4-frame latent rhythm (gsdit.eval.seams). Inside max = the largest "
+        "inside-window difference over the same median: what the plain measure reads where there is no seam.",
         "",
         "| mode | window / overlap | windows | within-window median (levels) | seam ratios | max | ≤ 1.5 | "
-        "seconds |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "inside max | phase-matched ratios | max | seconds |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for mode, r in doc["modes"].items():
         ratios = ", ".join("n/a" if s["ratio"] is None else f"{s['ratio']:.2f}" for s in r["seams"])
@@ -147,8 +175,11 @@ def write_markdown(doc: dict, path: Path) -> None:
         mx = "n/a" if r["max_ratio"] is None else f"{r['max_ratio']:.2f}"
         wins = " ".join(f"[{s},{e})" for s, e in r["windows"])
         ok = "not judged" if r["passes"] is None else "yes" if r["passes"] else "no"
+        fmt = lambda v: "n/a" if v is None else f"{v:.2f}"  # noqa: E731
+        phase = ", ".join(fmt(s.get("phase_ratio")) for s in r["seams"])
         lines.append(
             f"| {mode} | {r['window']} / {r['overlap']} | {wins} | {med} | {ratios} | {mx} | {ok} | "
+            f"{fmt(r.get('single_window_ratio'))} | {phase} | {fmt(r.get('max_phase_ratio'))} | "
             f"{r['seconds']:.1f} |"
         )
     path.write_text("\n".join(lines) + "\n")

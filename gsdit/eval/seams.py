@@ -7,6 +7,13 @@ i = s_{k+1} − 1 … e_k for window k ending at frame e_k (inclusive) and windo
 (a hard cut at one frame, s_{k+1} = e_k + 1, is the single pair e_k). Every other pair lies inside one
 window: their median is the reference, and a seam's ratio is the largest of its pairs' differences over
 that median. A seamless video has ratios near 1; a jump shows as a ratio well above it.
+
+CogVideoX's causal VAE decodes each latent frame into 4 frames, and the change between frames is not even
+over those 4: with the small CPU-trained GS-DiT, d_i runs 1.5, 1.2, 0.85, 0.55 × the median at every
+latent frame, inside windows as much as at seams. The *phase-matched* ratio therefore compares each seam
+pair with the inside-window pairs of the same phase, i mod ``phase`` (window starts are whole latent
+frames, multiples of ``phase``): ``phase_ratio`` is the largest of a seam's d_i over the median of its
+phase. A window boundary that adds nothing to the VAE's own 4-frame rhythm has a phase ratio near 1.
 """
 
 from __future__ import annotations
@@ -29,15 +36,17 @@ def frame_differences(frames: np.ndarray) -> np.ndarray:  # [N, ...] -> [N-1] fl
     return out
 
 
-def seam_report(frames: np.ndarray, windows: Sequence[tuple[int, int]]) -> dict:
+def seam_report(frames: np.ndarray, windows: Sequence[tuple[int, int]], phase: int = 4) -> dict:
     """Seam ratios of ``frames`` [N, ...] generated in ``windows`` [(start, stop), ...] (stop exclusive,
     increasing starts; windows may run past N, e.g. over padding, and are clipped to the video).
 
     Returns a dict: ``differences`` [d_0 … d_{N−2}], ``within_median`` m and ``within_pairs`` (how many
     pairs lie inside a window), ``seams`` (one per pair of consecutive windows: ``windows`` [k, k+1],
     ``frames`` [s_{k+1}, e_k] shared, ``pairs`` [first, last], ``max_difference``, ``mean_difference``,
-    ``ratio`` = max / m, ``mean_ratio``) and ``max_ratio``; ratios are None when no pair lies inside a
-    window or m = 0.
+    ``ratio`` = max / m, ``mean_ratio``, ``phase_ratio``: module docstring) and ``max_ratio``,
+    ``phase_medians`` (median inside-window difference per phase 0 … ``phase`` − 1 of the pair index, which
+    is its phase relative to every window start when the starts are multiples of ``phase``) and
+    ``max_phase_ratio``; ratios are None when no pair lies inside a window or a median is 0.
     """
     d = frame_differences(frames)
     n = len(d) + 1
@@ -55,6 +64,17 @@ def seam_report(frames: np.ndarray, windows: Sequence[tuple[int, int]]) -> dict:
         seams.append({"windows": [k - 1, k], "frames": [start, end_prev], "pairs": [first, last]})
     within = d[~seam_pairs]
     median = float(np.median(within)) if len(within) else None
+    index = np.arange(len(d))
+    phase_medians = []
+    for k in range(int(phase)):
+        same = d[(~seam_pairs) & (index % phase == k)]
+        phase_medians.append(float(np.median(same)) if len(same) else None)
+    for seam in seams:
+        per_pair = [
+            d[i] / phase_medians[i % phase] if phase_medians[i % phase] else None
+            for i in range(seam["pairs"][0], seam["pairs"][1] + 1)
+        ]
+        seam["phase_ratio"] = None if None in per_pair else float(max(per_pair))
     for seam in seams:
         vals = d[seam["pairs"][0] : seam["pairs"][1] + 1]
         seam["max_difference"] = float(vals.max())
@@ -69,4 +89,6 @@ def seam_report(frames: np.ndarray, windows: Sequence[tuple[int, int]]) -> dict:
         "within_pairs": int(len(within)),
         "seams": seams,
         "max_ratio": max(ratios) if ratios else None,
+        "phase_medians": phase_medians,
+        "max_phase_ratio": max(p) if (p := [s["phase_ratio"] for s in seams if s["phase_ratio"]]) else None,
     }

@@ -60,3 +60,21 @@ def test_one_window_has_no_seams_and_no_reference_gives_none():
     assert rep["within_median"] is None and rep["seams"][0]["ratio"] is None
     flat = seam_report(np.zeros((12, 2, 2, 3)), [(0, 8), (4, 12)])  # median 0: no ratio
     assert flat["within_median"] == 0 and flat["max_ratio"] is None
+
+
+def test_a_four_frame_rhythm_reads_as_a_seam_plainly_but_not_phase_matched():
+    """Changes of 6, 4, 2, 1 repeating every 4 frames (as a causal VAE's latent frames give): the plain
+    max-over-median ratio is 6/4 (the inside pairs 0..6, 17, 18, 25..30 have median 4), the phase-matched
+    one is 1; a real jump still shows."""
+    steps = np.tile([6.0, 4.0, 2.0, 1.0], 10)[:39]
+    values = np.concatenate([[0.0], np.cumsum(steps)])
+    frames = np.broadcast_to(values[:, None, None, None], (40, 2, 2, 3)).copy()
+    windows = [(0, 17), (8, 25), (20, 37), (32, 49)]
+    rep = seam_report(frames, windows)
+    assert rep["phase_medians"] == pytest.approx([6.0, 4.0, 2.0, 1.0])
+    assert rep["within_median"] == pytest.approx(4.0) and rep["max_ratio"] == pytest.approx(6.0 / 4.0)
+    assert rep["max_phase_ratio"] == pytest.approx(1.0)
+    frames[25:] += 30.0  # a jump of 30 at pair 24, inside the seam of windows 1 and 2 (pairs 19..24)
+    rep = seam_report(frames, windows)
+    assert rep["seams"][1]["phase_ratio"] == pytest.approx((6.0 + 30.0) / 6.0)
+    assert rep["seams"][0]["phase_ratio"] == pytest.approx(1.0)
