@@ -200,7 +200,8 @@ def test_generate_end_to_end_with_a_tiny_gsdit(small_clip, tmp_path, capsys):
     d, r = small_clip
     dit = save_tiny_gsdit(tmp_path / "tiny_dit")
     out = tmp_path / "gen"
-    base = ["generate", d / "clip.mp4", "--depth", d / "depth.npy", "-t", "static", "-t", "orbit:left:10"]
+    base = ["generate", d / "clip.mp4", "--depth", d / "depth.npy", "--size", "64x96", "-t", "static"]
+    base += ["-t", "orbit:left:10"]
     code, _, err = run([*base, "--dit", dit, "--steps", 2, "--out", out], capsys)
     assert code == 0, err
     for cam in ("static", "orbit-left-10"):
