@@ -3,9 +3,9 @@ tiny_num_layers: 4
 tiny_num_heads: 4
 tiny_head_dim: 32
 tiny_time_embed_dim: 128
-vae_path: /root/.cache/gsdit/vae-snap-L32
+vae_path: weights/gsdit-vae-cpu-small
 latent_scaling: null
-data_dir: /root/.cache/gsdit/dit-small/pairs400
+data_dir: ~/.cache/gsdit/dit-small/pairs2
 cache_dir: null
 synthetic_samples: 8
 height: 64
@@ -21,7 +21,7 @@ sample_posterior: true
 dataloader_num_workers: 0
 train_batch_size: 8
 gradient_accumulation_steps: 1
-max_train_steps: 2000
+max_train_steps: 3500
 learning_rate: 0.001
 lr_scheduler: cosine
 lr_warmup_steps: 100
@@ -36,8 +36,8 @@ gradient_checkpointing: false
 ema: true
 ema_decay: 0.995
 seed: 0
-output_dir: /root/.cache/gsdit/runs
-run_name: small-cpu-1
+output_dir: ~/.cache/gsdit/runs
+run_name: dit-v21-big
 resume: null
 stop_after_steps: null
 checkpointing_steps: 200
