@@ -53,10 +53,10 @@ _PAPER_SIZE, _PAPER_FRAMES = (320, 512), 49
 
 
 def _load_dit(opts: DemoOptions):
-    """(GenerateOptions, source, pipeline, native (T, H, W)) of ``--generate``, checked and loaded."""
+    """(GenerateOptions, source, pipeline, window, overlap, native (T, H, W)) of ``--generate``, checked and
+    loaded as ``gsdit generate`` does."""
     from gsdit.dit.checks import native_shape
-    from gsdit.dit.generate import load_pipeline
-    from gsdit.pipeline.generate import check_generate_options
+    from gsdit.pipeline.generate import check_generate_options, load_generator
 
     dit = opts.dit if opts.dit is not None else str(shipped_dit())
     gen = GenerateOptions(
@@ -68,8 +68,9 @@ def _load_dit(opts: DemoOptions):
         keep_covered=opts.keep_covered,
     )
     source = check_generate_options(gen)
-    pipe = load_pipeline(source, device=gen.device, dtype=gen.dtype)
-    return gen, source, pipe, native_shape(dict(pipe.transformer.config), pipe.vae_scale_factor_spatial)
+    pipe, window, overlap = load_generator(gen, source)
+    native = native_shape(dict(pipe.transformer.config), pipe.vae_scale_factor_spatial)
+    return gen, source, pipe, window, overlap, native
 
 
 def run_demo(opts: DemoOptions, progress=None) -> ReshootResult:
@@ -78,7 +79,7 @@ def run_demo(opts: DemoOptions, progress=None) -> ReshootResult:
     check_output_dir(opts.out, opts.overwrite)
     dit = _load_dit(opts) if opts.generate else None
     if dit is not None:  # the DiT's native shape unless given; GS-DiT's size rule before any work
-        native = dit[3]
+        native = dit[5]
         size, frames = size or native[1:], frames or native[0]
         if size[0] % 16 or size[1] % 16:
             raise InputError(f"--generate needs --size divisible by 16, got {size[0]}x{size[1]}")
@@ -102,14 +103,10 @@ def run_demo(opts: DemoOptions, progress=None) -> ReshootResult:
     )
     # 5. --generate: GS-DiT on every camera, in windows of its native length.
     if dit is not None:
-        from gsdit.dit.long import native_window, resolve_long_options
         from gsdit.dit.pairs import _synth_caption as synth_caption
         from gsdit.pipeline.generate import repair_cameras
 
-        gen, source, pipe, _ = dit
+        gen, source, pipe, window, overlap, _ = dit
         gen = dataclasses.replace(gen, prompt=synth_caption(scene))
-        window, overlap = resolve_long_options(
-            None, None, gen.long_mode, native_window(pipe.transformer.config)
-        )
         repair_cameras(clip, result, pipe, source, gen, window, overlap, progress)
     return result

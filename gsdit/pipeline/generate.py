@@ -43,7 +43,14 @@ from gsdit.pipeline.source import default_depth_model
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["GenerateOptions", "check_generate_options", "check_generate_clip", "generate", "repair_cameras"]
+__all__ = [
+    "GenerateOptions",
+    "check_generate_options",
+    "check_generate_clip",
+    "generate",
+    "load_generator",
+    "repair_cameras",
+]
 
 
 def check_generate_options(opts: GenerateOptions) -> str:
@@ -66,6 +73,24 @@ def check_generate_clip(clip: Clip) -> None:
         )
 
 
+def load_generator(gen: GenerateOptions, source: str):
+    """(pipeline, window, overlap) of ``gen`` from the checked ``source`` (:func:`check_generate_options`):
+    the weights loaded with its device, dtype, offload and VAE options, the long-video windows resolved
+    against the transformer's native length."""
+    pipe = load_pipeline(
+        source,
+        device=gen.device,
+        dtype=gen.dtype,
+        offload=gen.offload,
+        vae_tiling=gen.vae_tiling,
+        vae_slicing=gen.vae_slicing,
+    )
+    window, overlap = resolve_long_options(
+        gen.window, gen.overlap, gen.long_mode, native_window(pipe.transformer.config)
+    )
+    return pipe, window, overlap
+
+
 def generate(
     clip_opts: ClipOptions,
     depth_opts: DepthOptions,
@@ -81,17 +106,7 @@ def generate(
     # model, offline) fails before minutes of rendering.
     source = check_generate_options(gen)
     depth_model = default_depth_model(clip_opts, depth_opts, field_opts.field_from is FieldFrom.depth)
-    pipe = load_pipeline(
-        source,
-        device=gen.device,
-        dtype=gen.dtype,
-        offload=gen.offload,
-        vae_tiling=gen.vae_tiling,
-        vae_slicing=gen.vae_slicing,
-    )
-    window, overlap = resolve_long_options(
-        gen.window, gen.overlap, gen.long_mode, native_window(pipe.transformer.config)
-    )
+    pipe, window, overlap = load_generator(gen, source)
     if clip_opts.size is None:  # no --size: the DiT's native size (the clip is resized and centre-cropped)
         _, H, W = dit_checks.native_shape(dict(pipe.transformer.config), pipe.vae_scale_factor_spatial)
         clip_opts = dataclasses.replace(clip_opts, size=f"{H}x{W}")
