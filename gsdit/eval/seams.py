@@ -75,7 +75,6 @@ def seam_report(frames: np.ndarray, windows: Sequence[tuple[int, int]], phase: i
             for i in range(seam["pairs"][0], seam["pairs"][1] + 1)
         ]
         seam["phase_ratio"] = None if None in per_pair else float(max(per_pair))
-    for seam in seams:
         vals = d[seam["pairs"][0] : seam["pairs"][1] + 1]
         seam["max_difference"] = float(vals.max())
         seam["mean_difference"] = float(vals.mean())
