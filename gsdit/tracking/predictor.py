@@ -37,7 +37,7 @@ from gsdit.tracking.init import SparseGridTracks, lk_grid_tracks, nearest_dense
 from gsdit.tracking.model import D3DPT, FACTOR
 from gsdit.tracking.options import check_number
 from gsdit.tracking.weights import load_weights, weight_paths
-from gsdit.utils.weights import weight_dirs
+from gsdit.utils.weights import locate, weight_dirs
 
 __all__ = ["D3DPTPredictor", "default_weights", "DEFAULT_WEIGHTS_NAME", "INIT_SOURCES"]
 
@@ -55,14 +55,7 @@ def _weight_dirs() -> list[Path]:
 def default_weights(name: str = DEFAULT_WEIGHTS_NAME) -> Path:
     """``$GSDIT_WEIGHTS/NAME`` when that variable is set, else the first of :func:`_weight_dirs` holding
     ``NAME.safetensors`` (the repository's ``weights/NAME`` when none does, for the error message)."""
-    root = os.environ.get("GSDIT_WEIGHTS")
-    if root:
-        return Path(root) / name
-    dirs = _weight_dirs()
-    for d in dirs:
-        if (d / f"{name}.safetensors").is_file():
-            return d / name
-    return dirs[0] / name
+    return locate(name, f"{name}.safetensors", _weight_dirs())
 
 
 @functools.lru_cache(maxsize=4)

@@ -6,7 +6,7 @@ import os
 import sysconfig
 from pathlib import Path
 
-__all__ = ["weight_dirs", "shipped_dit"]
+__all__ = ["weight_dirs", "locate", "shipped_dit"]
 
 DEFAULT_DIT_NAME = "gsdit-dit-cpu-small"
 
@@ -19,15 +19,20 @@ def weight_dirs() -> list[Path]:
     return [repo, installed]
 
 
-def shipped_dit(name: str = DEFAULT_DIT_NAME) -> Path:
-    """The shipped GS-DiT pipeline folder ``NAME``: ``$GSDIT_WEIGHTS/NAME`` when that variable is set, else
-    the first of :func:`weight_dirs` holding ``NAME/model_index.json`` (the repository's when none does,
-    so that the error names where it was looked for)."""
+def locate(name: str, marker: str, dirs: list[Path] | None = None) -> Path:
+    """Shipped weights ``NAME``: ``$GSDIT_WEIGHTS/NAME`` when that variable is set, else ``d/NAME`` for the
+    first of ``dirs`` (default :func:`weight_dirs`) holding the file ``d/marker``; the first directory's
+    ``NAME`` when none does, so that the error names where it was looked for."""
     root = os.environ.get("GSDIT_WEIGHTS")
     if root:
         return Path(root) / name
-    dirs = weight_dirs()
+    dirs = weight_dirs() if dirs is None else dirs
     for d in dirs:
-        if (d / name / "model_index.json").is_file():
+        if (d / marker).is_file():
             return d / name
     return dirs[0] / name
+
+
+def shipped_dit(name: str = DEFAULT_DIT_NAME) -> Path:
+    """The shipped GS-DiT pipeline folder ``NAME`` (:func:`locate`, marked by ``NAME/model_index.json``)."""
+    return locate(name, f"{name}/model_index.json")
