@@ -43,6 +43,10 @@ class GSDiTMeta:
     guidance_encoding: str = "single"  # how each guidance frame is VAE-encoded (gsdit.dit.guidance)
     guidance_stride: int = 4  # guidance frames are 0, stride, 2·stride, … of the output video
     base_model: str | None = None  # where the base CogVideoX came from (hub id or path), for provenance
+    latent_mean: list[float] | None = (
+        None  # per-channel latent mean (gsdit.dit.latent_norm); None: scalar only
+    )
+    latent_std: list[float] | None = None  # per-channel latent std, with latent_mean
 
     def to_json(self) -> str:
         return json.dumps({"format": _FORMAT, "version": _VERSION, **dataclasses.asdict(self)}, indent=2)
@@ -64,9 +68,19 @@ def read_meta(path: str | Path) -> GSDiTMeta | None:
     if unknown:
         raise InputError(f"{f}: unknown keys {unknown}")
     try:
-        return GSDiTMeta(**d)
+        meta = GSDiTMeta(**d)
     except TypeError as e:
         raise InputError(f"{f}: {e}") from None
+    if meta.latent_mean is not None or meta.latent_std is not None:
+        from gsdit.dit.latent_norm import check_channel_norm
+
+        check_channel_norm(meta.latent_mean, meta.latent_std, str(f))
+        if len(meta.latent_mean) != meta.guidance_channels:
+            raise InputError(
+                f"{f}: latent_mean has {len(meta.latent_mean)} channels, "
+                f"the guidance {meta.guidance_channels}"
+            )
+    return meta
 
 
 def write_meta(path: str | Path, meta: GSDiTMeta) -> None:

@@ -53,12 +53,15 @@ class TrainConfig:
     tiny_num_heads: int = 4  # attention heads of the tiny random transformer (only when base_model is None)
     tiny_head_dim: int = 8  # channels per head of the tiny random transformer (only when base_model is None)
     tiny_time_embed_dim: int = 16  # timestep embedding width of the tiny transformer (base_model None)
+    tiny_patch_size: int = 2  # spatial patch of the tiny transformer (base_model None; CogVideoX uses 2)
+    tiny_patch_size_t: int | None = None  # temporal patch of the tiny transformer (None; CogVideoX 1.5: 2)
     vae_path: str | None = (
         None  # AutoencoderKLCogVideoX folder for the tiny base (base_model None); None: random
     )
     latent_scaling: float | None = (
         None  # VAE scaling_factor set in the tiny base; None: 1/std of data (vae_path)
     )
+    latent_norm: str = "scalar"  # "scalar" (CogVideoX's scaling_factor) or "channel" (+ mean/std per channel)
     # --- data
     data_dir: str | None = (
         None  # samples NAME/{video.mp4,guidance.mp4,caption.txt}; None: toy set (tiny only)
@@ -279,6 +282,7 @@ LR_SCHEDULERS = (
 CHOICES: dict[str, tuple[str, ...]] = {
     "guidance_source": ("render", "inpaint-a", "inpaint-b"),
     "guidance_encoding": ("single", "pad3-black"),
+    "latent_norm": ("scalar", "channel"),
     "mixed_precision": ("no", "bf16", "fp16"),
     "lr_scheduler": LR_SCHEDULERS,
 }
@@ -287,6 +291,7 @@ _POSITIVE_INTS = (
     "tiny_num_heads",
     "tiny_head_dim",
     "tiny_time_embed_dim",
+    "tiny_patch_size",
     "synthetic_samples",
     "mask_cell",
     "grid_cell",
@@ -297,7 +302,7 @@ _POSITIVE_INTS = (
     "log_every",
     "sample_steps",
 )
-_OPTIONAL_POSITIVE_INTS = ("stop_after_steps", "checkpoints_total_limit")
+_OPTIONAL_POSITIVE_INTS = ("stop_after_steps", "checkpoints_total_limit", "tiny_patch_size_t")
 _NON_NEGATIVE_INTS = ("dataloader_num_workers", "lr_warmup_steps")
 # float field -> (low, high, low inclusive, high inclusive)
 _FLOAT_RANGES: dict[str, tuple[float, float, bool, bool]] = {

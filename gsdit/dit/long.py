@@ -12,6 +12,8 @@ the very frames one long window would use — and two windows overlap in L ≡ 1
 number (L − 1)/4 + 1 of latent frames of the later window. A window's latent 0 is an *image* latent (one
 frame), which has no counterpart in the earlier window's latent sequence (there that frame is the last of
 a 4-frame group), so latents are never copied across windows: the known overlap is re-encoded from pixels.
+The same grid serves a VAE that compresses time ×2 (latent j ≥ 1 is frames 2j−1, 2j): multiples of 4 frames
+are multiples of 2, window latent j is clip latent s/2 + j, and the overlap is (L − 1)/2 + 1 latent frames.
 
 Schedule (:func:`plan_windows`). A clip of N frames is first padded at its end by repeating the last
 guidance frame: to the next 8k+1 when N ≤ W (then one window of that length, as a short clip always ran),
@@ -247,12 +249,13 @@ def generate_video(
         record = WindowRecord(0, plan.padded_frames, 0, False)
         return LongVideo(frames[: plan.num_frames], plan, [record])
 
-    # One noise for the clip's latent grid; window latent j is clip latent start/4 + j.
-    vae_s = pipe.vae_scale_factor_spatial
+    # One noise for the clip's latent grid; window latent j is clip latent start/r + j (r: the VAE's
+    # temporal factor, 4 or 2; window starts are multiples of 4 frames, so of r too).
+    vae_s, r = pipe.vae_scale_factor_spatial, pipe.vae_scale_factor_temporal
     lat_c = pipe.transformer.config.out_channels
     h, wd = video.shape[1] // vae_s, video.shape[2] // vae_s
-    noise = torch.randn((1, (plan.padded_frames - 1) // 4 + 1, lat_c, h, wd), generator=gen)
-    t_win = (w - 1) // 4 + 1
+    noise = torch.randn((1, (plan.padded_frames - 1) // r + 1, lat_c, h, wd), generator=gen)
+    t_win = (w - 1) // r + 1
     do_cfg = guidance_scale > 1.0
     pos, neg = pipe.encode_prompt(
         prompt, 1, do_cfg, negative_prompt, max_sequence_length=pipe.transformer.config.max_text_seq_length
@@ -261,7 +264,7 @@ def generate_video(
     canvas = np.zeros(video.shape, np.float32)
     filled, records = 0, []
     for s, e in plan.windows:
-        a = s // 4
+        a = s // r
         z_t = noise[:, a : a + t_win]
         if n_pad:  # CogVideoX 1.5: the extra leading noise frames, dropped at decoding
             z_t = torch.cat([torch.randn((1, n_pad, *z_t.shape[2:]), generator=gen), z_t], dim=1)

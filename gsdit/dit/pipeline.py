@@ -63,6 +63,7 @@ from diffusers.video_processor import VideoProcessor
 
 from gsdit.dit.checkpoint import GSDiTMeta, load_gsdit_transformer, read_meta, write_meta
 from gsdit.dit.guidance import GUIDANCE_ENCODINGS, encode_guidance, frames_to_tensor, guidance_frame_indices
+from gsdit.dit.latent_norm import ChannelNorm, channel_norm_of
 from gsdit.dit.model import add_noise, gsdit_forward, pad_front, rotary_embeddings, temporal_padding
 from gsdit.dit.widen import guidance_channels, install_guidance_projection
 
@@ -298,12 +299,28 @@ class GSDiTPipeline(DiffusionPipeline):
         neg = embed(negative_prompt, negative_prompt_embeds) if do_cfg else None
         return pos, neg
 
+    @property
+    def latent_norm(self) -> ChannelNorm | None:
+        """The per-channel latent normalisation of the checkpoint (``gsdit.json``), None: scalar only."""
+        return channel_norm_of(self.gsdit_meta)
+
+    def to_model_latents(
+        self, z: torch.Tensor
+    ) -> torch.Tensor:  # scaled [B, T, C, h, w] -> the transformer's
+        norm = self.latent_norm
+        return z if norm is None else norm.apply(z, dim=2)
+
+    def from_model_latents(self, z: torch.Tensor) -> torch.Tensor:  # the transformer's -> scaled latents
+        norm = self.latent_norm
+        return z if norm is None else norm.invert(z, dim=2)
+
     def encode_guidance(self, video: torch.Tensor) -> torch.Tensor:  # [B, F, 3, H, W] -> [B, T, C, h, w]
-        """Latents of guidance frames 0, 4, …, F−1, each encoded on its own."""
+        """Latents of guidance frames 0, 4, …, F−1, each encoded on its own (in the transformer's units)."""
         idx = guidance_frame_indices(video.shape[1], self.vae_scale_factor_temporal)
-        return encode_guidance(
+        g = encode_guidance(
             self.vae, video[:, idx], encoding=self.gsdit_meta.guidance_encoding, device=self._execution_device
         )
+        return self.to_model_latents(g)
 
     def prepare_latents(self, shape: tuple[int, ...], dtype, device, generator, latents=None) -> torch.Tensor:
         """z_T ~ N(0, I) · init_noise_sigma, [B, T, C, h, w]."""
@@ -316,7 +333,7 @@ class GSDiTPipeline(DiffusionPipeline):
         return latents.to(device=device, dtype=dtype) * self.scheduler.init_noise_sigma
 
     def decode_latents(self, latents: torch.Tensor) -> torch.Tensor:  # [B, T, C, h, w] -> [B, 3, F, H, W]
-        z = latents.movedim(1, 2) / self.vae.config.scaling_factor
+        z = self.from_model_latents(latents).movedim(1, 2) / self.vae.config.scaling_factor
         return self.vae.decode(z.to(self.vae.dtype)).sample
 
     @torch.no_grad()
@@ -325,7 +342,7 @@ class GSDiTPipeline(DiffusionPipeline):
         what the causal VAE gives the first k+1 latent frames of any clip that starts with these frames."""
         x = video.movedim(1, 2).to(device=self._execution_device, dtype=self.vae.dtype)
         z = self.vae.encode(x).latent_dist.mode()
-        return (z * self.vae.config.scaling_factor).movedim(2, 1).float()
+        return self.to_model_latents((z * self.vae.config.scaling_factor).movedim(2, 1).float())
 
     def _check_prefix(self, prefix: torch.Tensor, latent_shape: tuple[int, ...]) -> torch.Tensor:
         """The known prefix [B, P, C, h, w], 1 <= P < T, on the latents' grid (ValueError otherwise)."""

@@ -83,8 +83,12 @@ def save_run_base(cfg: TrainConfig, out_dir: Path) -> Path:
         vae = load_vae(cfg.vae_path)
         factor = vae_spatial_factor(vae)
         latent_channels = int(vae.config.latent_channels)
-        if cfg.height % (2 * factor) or cfg.width % (2 * factor):
-            raise InputError(f"height/width must be multiples of {2 * factor} for the VAE of {cfg.vae_path}")
+        mult = cfg.tiny_patch_size * factor
+        if cfg.height % mult or cfg.width % mult:
+            raise InputError(
+                f"height/width must be multiples of {mult} (VAE x{factor} · patch {cfg.tiny_patch_size}) "
+                f"for the VAE of {cfg.vae_path}"
+            )
         scaling = cfg.latent_scaling
         if scaling is None:
             if cfg.data_dir is None:
@@ -103,6 +107,8 @@ def save_run_base(cfg: TrainConfig, out_dir: Path) -> Path:
         num_heads=cfg.tiny_num_heads,
         head_dim=cfg.tiny_head_dim,
         time_embed_dim=cfg.tiny_time_embed_dim,
+        patch_size=cfg.tiny_patch_size,
+        patch_size_t=cfg.tiny_patch_size_t,
         sample_height=cfg.height // factor,
         sample_width=cfg.width // factor,
         sample_frames=cfg.num_frames,

@@ -60,6 +60,9 @@ class TinySpec:
 
     latent_channels: int = 4  # VAE latent channels C (16 in CogVideoX)
     vae_block_channels: tuple[int, ...] = (8, 8, 8, 8)  # 4 blocks: ×8 spatial, ×4 temporal, like the real VAE
+    vae_temporal: int = (
+        4  # temporal compression of the random VAE (4 like CogVideoX's; 2 as train_vae temporal=2)
+    )
     text_dim: int = 32  # T5 d_model = transformer text_embed_dim (4096 in CogVideoX)
     text_layers: int = 1  # T5 encoder layers
     max_text_len: int = 16  # tokens per prompt (226 in CogVideoX)
@@ -71,6 +74,7 @@ class TinySpec:
     sample_width: int = 4  # default latent width
     sample_frames: int = 9  # default pixel frame count ((T_lat - 1)·4 + 1, as diffusers counts it)
     rotary: bool = False  # 3D RoPE instead of sin-cos tables (CogVideoX-5b style)
+    patch_size: int = 2  # spatial patch of the transformer (2 in CogVideoX)
     patch_size_t: int | None = None  # temporal patch (CogVideoX 1.5 uses 2)
 
 
@@ -113,7 +117,7 @@ def tiny_components(spec: TinySpec = TinySpec(), seed: int = 0, vae=None) -> dic
             latent_channels=spec.latent_channels,
             layers_per_block=1,
             norm_num_groups=2,
-            temporal_compression_ratio=4,
+            temporal_compression_ratio=spec.vae_temporal,
             sample_height=spec.sample_height * 8,
             sample_width=spec.sample_width * 8,
         )
@@ -145,9 +149,9 @@ def tiny_components(spec: TinySpec = TinySpec(), seed: int = 0, vae=None) -> dic
         sample_width=spec.sample_width,
         sample_height=spec.sample_height,
         sample_frames=spec.sample_frames,
-        patch_size=2,
+        patch_size=spec.patch_size,
         patch_size_t=spec.patch_size_t,
-        temporal_compression_ratio=4,
+        temporal_compression_ratio=int(vae.config.temporal_compression_ratio),
         max_text_seq_length=spec.max_text_len,
         use_rotary_positional_embeddings=spec.rotary,
     )

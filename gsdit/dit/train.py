@@ -54,6 +54,7 @@ from gsdit.dit.checkpoint import load_gsdit_transformer, read_meta
 from gsdit.dit.config import PRESETS, TrainConfig, dump_config, field_help, load_config
 from gsdit.dit.data import CachedGuidanceDataset, EpochSampler
 from gsdit.dit.guidance import sample_video_latents
+from gsdit.dit.latent_norm import cache_channel_norm, channel_norm_of
 from gsdit.dit.model import (
     add_noise,
     diffusion_loss,
@@ -187,6 +188,11 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
             f"config says {cfg.guidance_encoding!r}"
         )
     meta.guidance_encoding = cfg.guidance_encoding
+    norm = channel_norm_of(meta)  # a GS-DiT base keeps the latent space it was trained in
+    if norm is None and cfg.latent_norm == "channel":
+        norm = cache_channel_norm(dataset)
+        meta.latent_mean, meta.latent_std = list(norm.mean), list(norm.std)
+        logger.info("per-channel latent norm (gsdit.dit.latent_norm) from %d clips", min(32, len(dataset)))
     scheduler = load_scheduler(components_source(base))
     transformer.train()
     if cfg.gradient_checkpointing:
@@ -276,6 +282,8 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
                 x0 = pad_front(sample_video_latents(posterior, scaling, gen, cfg.sample_posterior), n_pad).to(
                     device
                 )
+                if norm is not None:
+                    x0, g = norm.apply(x0, dim=2), norm.apply(g, dim=2)
                 g = pad_front(g, n_pad)
                 drop = torch.rand(b, generator=gen) < cfg.caption_dropout
                 if drop.any():
@@ -345,9 +353,9 @@ def train_dit(config: str | Path | TrainConfig = "tiny-cpu", overrides: dict | N
         export = export_final(cfg, run, accelerator.unwrap_model(transformer), full_state, ema, meta, base)
         if _read_csv(log_csv):
             plot_loss_curve(log_csv, run / "loss_curve.png", title=f"GS-DiT {run.name}")
-        final_eval(run, export, dataset, scheduler, n_pad, rotary_embeddings, device)
+        final_eval(run, export, dataset, scheduler, n_pad, rotary_embeddings, device, norm=norm)
         if cfg.final_sample:
-            final_sample(cfg, run, export, base)
+            final_sample(cfg, run, export, base, meta)
         if tb is not None:
             tb.close()
         logger.info("run %s done in %.1f s", run, time.time() - t_start)

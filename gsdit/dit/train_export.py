@@ -69,8 +69,7 @@ def export_final(cfg: TrainConfig, run: Path, unwrapped, full_state: dict, ema, 
     meta = dataclasses.replace(meta, base_model=components_source(base))
     with atomic_dir(run / "final") as tmp:
         if cfg.export_full_pipeline:
-            pipe = pipeline_with(export, base, cfg.guidance_encoding)
-            pipe.gsdit_meta = dataclasses.replace(meta)
+            pipe = pipeline_with(export, base, cfg.guidance_encoding, meta)
             pipe.save_pretrained(tmp)
         else:
             export.save_pretrained(tmp / "transformer")
@@ -79,9 +78,12 @@ def export_final(cfg: TrainConfig, run: Path, unwrapped, full_state: dict, ema, 
 
 
 @torch.no_grad()
-def final_eval(run: Path, transformer, dataset, scheduler, n_pad: int, rotary_fn, device, n: int = 8) -> dict:
+def final_eval(
+    run: Path, transformer, dataset, scheduler, n_pad: int, rotary_fn, device, n: int = 8, norm=None
+) -> dict:
     """Does the model use the render? Loss on up to ``n`` clips at fixed t and noise, with the cached guidance
-    and with the guidance latents zeroed; written to RUN/final_eval.json."""
+    and with the guidance latents zeroed (``norm``: the run's :class:`~gsdit.dit.latent_norm.ChannelNorm`,
+    applied to both as in training); written to RUN/final_eval.json."""
     tr = transformer.to(device).eval()
     scaling = float(dataset.manifest["scaling_factor"])
     steps = torch.tensor([100, 300, 500, 700, 900])
@@ -90,9 +92,12 @@ def final_eval(run: Path, transformer, dataset, scheduler, n_pad: int, rotary_fn
     losses = {"guidance": [], "zero_guidance": []}
     for i in range(min(n, len(dataset))):
         item = dataset[i]
-        x0 = pad_front(sample_video_latents(item["posterior"][None].float(), scaling, sample=False), n_pad)
-        x0 = x0.expand(len(steps), *x0.shape[1:]).to(device)
-        g = pad_front(item["guidance"][None].float(), n_pad).expand(len(steps), *x0.shape[1:]).to(device)
+        x0 = sample_video_latents(item["posterior"][None].float(), scaling, sample=False)
+        g = item["guidance"][None].float()
+        if norm is not None:
+            x0, g = norm.apply(x0, dim=2), norm.apply(g, dim=2)
+        x0 = pad_front(x0, n_pad).expand(len(steps), *x0.shape[1:]).to(device)
+        g = pad_front(g, n_pad).expand(len(steps), *x0.shape[1:]).to(device)
         text = item["prompt_embeds"][None].float().expand(len(steps), -1, -1).to(device)
         noise = torch.randn(x0.shape, generator=torch.Generator().manual_seed(i)).to(device)
         z_t = add_noise(x0, noise, a_t)
@@ -107,14 +112,16 @@ def final_eval(run: Path, transformer, dataset, scheduler, n_pad: int, rotary_fn
     return result
 
 
-def pipeline_with(transformer, base: str, guidance_encoding: str):
+def pipeline_with(transformer, base: str, guidance_encoding: str, meta=None):
+    """A GSDiTPipeline of ``transformer`` and the base's other components; ``meta``: its gsdit.json record
+    (the latent norm travels in it)."""
     from diffusers import AutoencoderKLCogVideoX
     from transformers import AutoTokenizer, T5EncoderModel
 
     from gsdit.dit.pipeline import GSDiTPipeline  # imports diffusers (seconds): only when exporting
 
     src = components_source(base)
-    return GSDiTPipeline(
+    pipe = GSDiTPipeline(
         vae=AutoencoderKLCogVideoX.from_pretrained(src, subfolder="vae"),
         text_encoder=T5EncoderModel.from_pretrained(src, subfolder="text_encoder"),
         tokenizer=AutoTokenizer.from_pretrained(src, subfolder="tokenizer"),
@@ -122,9 +129,12 @@ def pipeline_with(transformer, base: str, guidance_encoding: str):
         scheduler=load_scheduler(src),
         guidance_encoding=guidance_encoding,
     )
+    if meta is not None:
+        pipe.gsdit_meta = dataclasses.replace(meta, guidance_encoding=guidance_encoding)
+    return pipe
 
 
-def final_sample(cfg: TrainConfig, run: Path, transformer, base: str) -> None:
+def final_sample(cfg: TrainConfig, run: Path, transformer, base: str, meta=None) -> None:
     """[guidance | generated | original] of the first training clip, when its pixels are at hand."""
     pairs = Path(cfg.data_dir) if cfg.data_dir else run / "data"
     if cfg.guidance_source != "render" or not pairs.is_dir():
@@ -134,7 +144,7 @@ def final_sample(cfg: TrainConfig, run: Path, transformer, base: str) -> None:
     guide, fps = read_video(sample / "guidance.mp4", max_frames=cfg.num_frames)
     video, _ = read_video(sample / "video.mp4", max_frames=cfg.num_frames)
     guide, video = crop_resize(guide, cfg.height, cfg.width), crop_resize(video, cfg.height, cfg.width)
-    pipe = pipeline_with(transformer, base, cfg.guidance_encoding)
+    pipe = pipeline_with(transformer, base, cfg.guidance_encoding, meta)
     pipe.set_progress_bar_config(disable=True)
     if torch.cuda.is_available():
         pipe.enable_model_cpu_offload()

@@ -141,11 +141,36 @@ def _zip_problem(f: Path) -> str | None:
     return None
 
 
-def checkpoint_problem(ckpt: Path) -> str | None:
-    """None when ``ckpt`` looks whole, else a short reason (no or unreadable run state, a truncated file).
+def _rng_problem(f: Path) -> str | None:
+    """Why accelerate's RNG-state pickle ``random_states_<rank>.pkl`` is not plain RNG state.
 
-    Nothing is unpickled: safetensors headers are read as JSON, torch files (zip archives) by their
-    directory; the tensors themselves are read by accelerate on resume.
+    It is read as accelerate reads it, ``torch.load(weights_only=True)`` with accelerate's numpy allow-list
+    (a restricted unpickler: nothing is called). accelerate itself swallows a failure there ("Could not load
+    random states") and resumes with other random numbers, which breaks "a resumed run gives the same next
+    losses" without a word; here it makes the checkpoint damaged.
+    """
+    import pickle
+
+    from accelerate.utils import load
+
+    try:
+        states = load(f, map_location="cpu")
+    except (pickle.UnpicklingError, RuntimeError, OSError, EOFError, ValueError, AttributeError) as e:
+        return f"not plain RNG state ({type(e).__name__})"
+    if not isinstance(states, dict) or not {"random_state", "numpy_random_seed", "torch_manual_seed"} <= set(
+        states
+    ):
+        return "not plain RNG state (missing entries)"
+    return None
+
+
+def checkpoint_problem(ckpt: Path) -> str | None:
+    """None when ``ckpt`` looks whole, else a short reason (no or unreadable run state, a truncated file,
+    an RNG-state pickle that is not plain RNG state).
+
+    Nothing is unpickled without restriction: safetensors headers are read as JSON, torch files (zip
+    archives) by their directory, accelerate's RNG states with ``weights_only=True`` (:func:`_rng_problem`);
+    the tensors themselves are read by accelerate on resume.
     """
     f = ckpt / STATE_FILE
     if not f.is_file():
@@ -162,6 +187,8 @@ def checkpoint_problem(ckpt: Path) -> str | None:
             why = _safetensors_problem(p)
         elif p.suffix in (".bin", ".pkl", ".pt", ".pth"):  # torch.save writes zip archives
             why = _zip_problem(p)
+            if why is None and p.name.startswith("random_states_") and p.suffix == ".pkl":
+                why = _rng_problem(p)
         if why:
             return f"{p.relative_to(ckpt)}: {why}"
     return None

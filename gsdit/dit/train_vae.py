@@ -9,7 +9,8 @@
 64×96, cropped to 32×48, flipped, time-reversed and, for a quarter of them, holed with black blobs like
 guidance renders. Every sample is a new scene. Network (:mod:`gsdit.dit.vae_model`): diffusers'
 ``AutoencoderKLCogVideoX`` with ``block_channels`` (16, 32, 64) (3 blocks: ×4 spatial, ×4 temporal), 32 latent
-channels.
+channels; ``temporal=2`` with 2 blocks gives ×2 spatial, ×2 temporal (17 frames → 9 latent frames), clips of
+2k+1 frames.
 Loss per step, on [-1, 1] pixels, of the reconstruction of a posterior draw through the causal chunked VAE:
 
     L = w_1 |x̂ − x|₁ + w_2 (x̂ − x)² + w_g |∇x̂ − ∇x|₁ + w_kl KL(q(z|x) ‖ N(0, I))     (means over elements)
@@ -94,14 +95,15 @@ class VAETrainConfig:
     out: str = DEFAULT_RUN
     steps: int = 2000
     batch: int = 4  # clips per step (≥ 2 keeps torch's CPU convolutions on oneDNN)
-    frames: int = 17  # frames of a training clip (4k+1)
-    eval_frames: int = 17  # frames of the validation and held-out clips (4k+1)
+    frames: int = 17  # frames of a training clip (temporal·k + 1)
+    eval_frames: int = 17  # frames of the validation and held-out clips (temporal·k + 1)
     size: tuple[int, int] = (64, 96)  # rendered frame size
     crop: tuple[int, int] = (32, 48)  # training crop (multiples of 8)
     hole_prob: float = 0.25
     block_channels: tuple[int, ...] = (16, 32, 64)
     layers_per_block: int = 1
     latent_channels: int = 32
+    temporal: int = 4  # temporal compression (1, 2 or 4; CogVideoX's is 4)
     norm_groups: int = 8
     lr: float = 1e-3
     min_lr_ratio: float = 0.05
@@ -138,15 +140,21 @@ class VAETrainConfig:
         if not isinstance(self.bf16, bool) and self.bf16 != "auto":
             raise InputError(f"{what} bf16 must be true, false or auto, got {self.bf16!r}")
         self.size, self.crop = _pair(what, "size", self.size), _pair(what, "crop", self.crop)
-        if not isinstance(self.block_channels, list | tuple) or len(self.block_channels) < 3:
-            raise InputError(f"{what} block_channels must be a list of >= 3 channel counts")
+        if self.temporal not in (1, 2, 4):
+            raise InputError(f"{what} temporal must be 1, 2 or 4, got {self.temporal!r}")
+        need = max(2, self.temporal.bit_length())
+        if not isinstance(self.block_channels, list | tuple) or len(self.block_channels) < need:
+            raise InputError(
+                f"{what} block_channels must be a list of >= {need} channel counts (x{self.temporal} in time)"
+            )
         self.block_channels = tuple(
             check_number(what, "block_channels", c, True, 1) for c in self.block_channels
         )
         for name in ("frames", "eval_frames"):
-            if (getattr(self, name) - 1) % 4:
+            if (getattr(self, name) - 1) % self.temporal:
                 raise InputError(
-                    f"{what} {name} must be 4k+1 (the VAE compresses time x4), got {getattr(self, name)}"
+                    f"{what} {name} must be {self.temporal}k+1 (the VAE compresses time x{self.temporal}), "
+                    f"got {getattr(self, name)}"
                 )
         factor = 2 ** (len(self.block_channels) - 1)
         for name, (h, w) in (("size", self.size), ("crop", self.crop)):
@@ -170,6 +178,7 @@ class VAETrainConfig:
 _RANGES: dict[str, tuple[bool, float, bool]] = {
     **{k: (True, 1, False) for k in ("steps", "batch", "frames", "eval_frames", "layers_per_block")},
     "latent_channels": (True, 1, False),
+    "temporal": (True, 1, False),
     **{k: (True, 1, False) for k in ("norm_groups", "val_num", "val_every", "eval_num", "save_every")},
     "log_every": (True, 1, False),
     **{k: (True, 0, False) for k in ("warmup_steps", "base_seed", "seed", "eval_first", "threads")},
@@ -284,6 +293,7 @@ def train_vae(cfg: VAETrainConfig, resume: bool = False, progress: bool = True) 
         cfg.norm_groups,
         cfg.size,
         seed=cfg.seed,
+        temporal=cfg.temporal,
     )
     if cfg.init_from and not resume:
         logger.info("starting from %s: %s", cfg.init_from, init_from_vae(vae, cfg.init_from))
@@ -371,7 +381,7 @@ def _export(cfg: VAETrainConfig, out: Path, vae, val_clips, step: int, wall_s: f
         parameters=sum(p.numel() for p in vae.parameters()),
         latent_shape=[
             cfg.latent_channels,
-            (cfg.eval_frames - 1) // 4 + 1,
+            (cfg.eval_frames - 1) // cfg.temporal + 1,
             cfg.size[0] // f,
             cfg.size[1] // f,
         ],

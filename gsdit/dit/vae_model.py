@@ -1,8 +1,9 @@
 """The small CogVideoX VAE trained on this CPU: construction, reconstruction, PSNR, held-out evaluation.
 
 The network is diffusers' ``AutoencoderKLCogVideoX`` unchanged, in a small configuration: ``n`` down/up
-blocks of ``block_channels`` give ×2^(n−1) spatial and ×4 temporal compression (the first two blocks halve
-time, as in CogVideoX: F = 4k+1 frames → k+1 latent frames), ``latent_channels`` latent channels. Encoding
+blocks of ``block_channels`` give ×2^(n−1) spatial and ×``temporal`` temporal compression (the first
+log2(temporal) blocks halve time, as in CogVideoX, whose ×4 is the default: F = 4k+1 frames → k+1 latent
+frames; ×2 needs 2 blocks or more, ×4 needs 3), ``latent_channels`` latent channels. Encoding
 and decoding go through the VAE's own ``encode`` / ``decode``, i.e. the causal, chunked path that
 inference uses (8 frames per encoder call, 2 latent frames per decoder call, carried over by the causal
 convolutions' caches), in training too — so training reconstructs exactly what the pipeline will see.
@@ -28,13 +29,20 @@ def build_vae(
     norm_groups: int = 8,
     sample_size: tuple[int, int] = (64, 96),
     seed: int = 0,
+    temporal: int = 4,
 ):
-    """A randomly initialised ``AutoencoderKLCogVideoX``, deterministic in ``seed`` (≥ 3 blocks: ×4 time)."""
+    """A randomly initialised ``AutoencoderKLCogVideoX``, deterministic in ``seed`` (×``temporal`` time)."""
     from diffusers import AutoencoderKLCogVideoX
 
     n = len(block_channels)
-    if n < 3:
-        raise InputError(f"block_channels needs >= 3 blocks (x4 temporal compression), got {block_channels}")
+    if temporal not in (1, 2, 4):
+        raise InputError(f"temporal compression must be 1, 2 or 4, got {temporal}")
+    need = temporal.bit_length()  # 1 -> 1 block, 2 -> 2, 4 -> 3
+    if n < max(2, need):
+        raise InputError(
+            f"block_channels needs >= {max(2, need)} blocks (x{temporal} temporal compression), "
+            f"got {block_channels}"
+        )
     if any(c % norm_groups for c in block_channels):
         raise InputError(f"block_channels {block_channels} must be multiples of norm_groups={norm_groups}")
     torch.manual_seed(seed)
@@ -47,7 +55,7 @@ def build_vae(
         latent_channels=int(latent_channels),
         layers_per_block=int(layers_per_block),
         norm_num_groups=int(norm_groups),
-        temporal_compression_ratio=4,
+        temporal_compression_ratio=int(temporal),
         sample_height=int(sample_size[0]),
         sample_width=int(sample_size[1]),
     )

@@ -336,3 +336,27 @@ def test_cfg_with_the_prompt_equal_to_the_negative_prompt_is_skipped_without_cha
     hook.remove()
     assert sizes == [1, 1]  # skipped: one branch per step
     assert np.abs(fast.frames.astype(int) - full).max() <= 1
+
+
+def test_long_clip_with_a_vae_that_compresses_time_by_two():
+    """A ×2 temporal VAE (like weights/gsdit-vae-cpu-t2): 9-frame windows have 5 latent frames, a window
+    starting at frame 4 takes the clip's noise from latent 2 on, and the 5 known frames are 3 latents."""
+    pipe = _pipe(TinySpec(num_layers=1, vae_temporal=2))
+    assert pipe.vae_scale_factor_temporal == 2
+    spy = _Spy(pipe.transformer)
+    try:
+        blend = generate_video(
+            pipe, _video(13), seed=0, window=9, overlap=5, mode="blend", num_inference_steps=2
+        )
+    finally:
+        spy.close()
+    assert blend.frames.shape == (13, 32, 32, 3) and blend.plan.windows == [(0, 9), (4, 13)]
+    (z_a, _), (z_b, _) = spy.calls[0], spy.calls[2]
+    assert z_a.shape[1] == z_b.shape[1] == 5
+    assert torch.equal(z_b[:, :3], z_a[:, 2:])  # window 2's latent j is the clip's latent 4/2 + j
+    cond = generate_video(
+        pipe, _video(21), seed=0, window=9, overlap=5, num_inference_steps=2, keep_latents=True
+    )
+    assert cond.frames.shape == (21, 32, 32, 3)
+    for rec in cond.records[1:]:
+        assert rec.prefix_latents.shape[1] == 3 and torch.equal(rec.latents[:, :3], rec.prefix_latents)

@@ -15,6 +15,7 @@ from paths import REPO
 from gsdit.core.seeds import DIT_PAIRS_BASE_SEED
 from gsdit.dit.train_vae import VAL_OFFSET, VAETrainConfig, train_vae
 from gsdit.dit.vae_data import eval_clip, hole_mask, render_clip, training_batch
+from gsdit.dit.vae_model import build_vae
 from gsdit.errors import InputError
 
 SHIPPED = REPO / "weights" / "gsdit-vae-cpu-small"
@@ -142,11 +143,31 @@ def test_resumed_run_gives_the_same_next_losses_and_weights(tmp_path):
         (dict(lr=float("nan")), "lr"),
         (dict(hole_prob=1.5), "hole_prob"),
         (dict(init_from="/nonexistent/vae"), "init_from"),
+        (dict(temporal=3), "temporal"),
+        (dict(temporal=8), "temporal"),
+        (dict(temporal=2, block_channels=(16,)), "block_channels"),
+        (dict(temporal=2, frames=16, block_channels=(16, 32)), "2k\\+1"),
     ],
 )
 def test_bad_options_are_refused(over, needle):
     with pytest.raises(InputError, match=needle):
         VAETrainConfig(**over)
+
+
+def test_a_vae_that_compresses_time_by_two():
+    """``temporal=2`` with 2 blocks: x2 spatial, x2 temporal (17 frames -> 9 latent frames), decoded back to
+    17 frames through the chunked causal path; the config's frame rule follows the factor (2k+1)."""
+    cfg = VAETrainConfig(temporal=2, block_channels=(8, 16), frames=9, eval_frames=13, latent_channels=4)
+    assert (cfg.temporal, cfg.frames, cfg.eval_frames) == (2, 9, 13)
+    vae = build_vae(cfg.block_channels, 1, cfg.latent_channels, 8, (16, 24), temporal=cfg.temporal).eval()
+    assert vae.config.temporal_compression_ratio == 2
+    x = torch.from_numpy(eval_clip(3, 17, 16, 24))[None]
+    with torch.no_grad():
+        z = vae.encode(x).latent_dist.mode()
+        y = vae.decode(z).sample
+    assert tuple(z.shape) == (1, 4, 9, 8, 12) and tuple(y.shape) == tuple(x.shape)
+    with pytest.raises(InputError, match="temporal"):
+        build_vae((8, 16), 1, 4, 8, (16, 24), temporal=4)  # x4 needs 3 blocks
 
 
 def test_a_widened_vae_starts_as_the_one_it_came_from_and_learns_on(tmp_path):

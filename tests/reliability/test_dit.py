@@ -125,7 +125,10 @@ def test_config_every_field_checked_in_one_place():
         "tiny_num_heads": 0,
         "tiny_head_dim": -1,
         "tiny_time_embed_dim": 0,
+        "tiny_patch_size": 0,
+        "tiny_patch_size_t": 0,
         "latent_scaling": float("nan"),
+        "latent_norm": "per-pixel",
         "synthetic_samples": 0,
         "height": 0,
         "width": 8,
@@ -403,6 +406,40 @@ def test_resume_every_checkpoint_damaged(stopped_run, tmp_path, capsys):
         "damaged",
         str(run_dir),
     )
+
+
+class _Call:
+    """Pickles as ``func(*args)``: what a malicious file makes the loader call."""
+
+    def __init__(self, func, *args):
+        self.func, self.args = func, args
+
+    def __reduce__(self):
+        return self.func, self.args
+
+
+def test_resume_pickled_rng_state_with_a_payload_never_runs(stopped_run, tmp_path, capsys):
+    """accelerate keeps the RNG states of a checkpoint as a pickle, ``random_states_0.pkl``. One whose pickle
+    calls ``os.system`` was skipped by accelerate ("Could not load random states": it loads it with
+    ``weights_only=True``, so the payload never ran) and the run went on with other random numbers, no longer
+    the same next losses (defect before): now the checkpoint counts as damaged, one line names it and the
+    file, nothing is run or written."""
+    import os
+
+    import torch
+
+    run_dir = _copy_run(stopped_run, tmp_path)
+    ckpt = run_dir / "checkpoints" / "checkpoint-0000002"
+    marker = tmp_path / "marker"
+    (pkl,) = ckpt.glob("random_states_*.pkl")
+    torch.save({"step": 2, "random_state": _Call(os.system, f"touch {marker}")}, pkl)
+    assert "random_states_0.pkl: not plain RNG state" in checkpoint_problem(ckpt)
+    argv = ["train", "dit", "--config", "tiny-cpu", "--resume", ckpt]
+    for k, v in SMALL.items():
+        argv += ["--set", f"{k}={v}"]
+    assert_refused(argv, tmp_path, capsys, "checkpoint-0000002", "random_states_0.pkl")
+    assert not marker.exists()
+    assert checkpoint_problem(stopped_run / "checkpoints" / "checkpoint-0000002") is None  # the real one
 
 
 def test_resume_missing_path(tmp_path, capsys):

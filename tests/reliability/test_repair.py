@@ -101,3 +101,20 @@ def test_output_repair_files_before_work(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     assert_refused([*run, "--json", tmp_path / "file" / "r.json"], tmp_path, capsys, "--json", "file")
     assert_refused([*run, "--plot", tmp_path / "sheet.txt"], tmp_path, capsys, "--plot", "suffix")
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        ({"latent_mean": [0, 0, 0, 0], "latent_std": [1, 1, 0, 1]}, "std > 0"),
+        ({"latent_mean": [0, 0], "latent_std": [1, 1]}, "channels"),
+        ({"latent_mean": [0, 0, 0, 0]}, "latent_std"),
+    ],
+)
+def test_checkpoint_latent_norm_in_gsdit_json_checked(tmp_path, capsys, extra, needle):
+    """A GS-DiT checkpoint's per-channel latent norm (gsdit.dit.latent_norm) with a zero std, the wrong
+    channel count or a missing half is refused in one line naming gsdit.json (new)."""
+    d = _fake_dit(tmp_path)
+    doc = json.loads((d / "gsdit.json").read_text())
+    (d / "gsdit.json").write_text(json.dumps({**doc, **extra}))
+    assert_refused([*BASE, "--dit", d, *SHAPE], tmp_path, capsys, "gsdit.json", needle)
