@@ -20,6 +20,7 @@ import torch
 from gsdit.dit.checkpoint import dtype_kwargs
 from gsdit.dit.checks import check_device, check_generate_options, check_sampling, resolve_dit_source
 from gsdit.errors import InputError
+from gsdit.utils.cpu import cpu_bf16_fast
 
 __all__ = [
     "OFFLOAD_MODES",
@@ -61,6 +62,11 @@ def load_pipeline(
         except KeyError:
             raise InputError(f"dtype must be float32, bfloat16 or float16, got {dtype!r}") from None
     dtype = dtype or (torch.bfloat16 if device.type == "cuda" else torch.float32)
+    if device.type == "cpu" and dtype == torch.bfloat16 and not cpu_bf16_fast():
+        logger.warning(
+            "bfloat16 on this CPU is emulated (no AVX-512 BF16 or AMX): expect it to be many times slower "
+            "than float32; leave --dtype out for float32"
+        )
     if offload != "none" and device.type != "cuda":
         raise InputError(f"offload={offload!r} needs a CUDA device, got {device}")
     source = resolve_dit_source(dit_path, "dit checkpoint")

@@ -74,6 +74,7 @@ from gsdit.errors import InputError
 from gsdit.io.atomic import atomic_dir, atomic_path
 from gsdit.tracking.checkpoints import list_checkpoints, load_latest_checkpoint, save_checkpoint
 from gsdit.tracking.options import check_number
+from gsdit.utils.cpu import cpu_bf16_fast
 from gsdit.utils.curves import plot_curves
 from gsdit.utils.overrides import parse_overrides
 from gsdit.utils.progress import make_progress
@@ -187,15 +188,6 @@ _RANGES: dict[str, tuple[bool, float, bool]] = {
     **{k: (False, 0.0, False) for k in ("weight_decay", "l1_weight", "mse_weight", "grad_weight")},
     "kl_weight": (False, 0.0, False),
 }
-
-
-def cpu_bf16_fast() -> bool:
-    """Whether this CPU runs oneDNN's bfloat16 kernels natively (AVX-512 BF16 or AMX). Elsewhere (AVX2 only)
-    bfloat16 autocast is emulated: measured ~50× slower per VAE step on a 2-core AMD EPYC."""
-    try:
-        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    except (AttributeError, RuntimeError):
-        return False
 
 
 def _pair(what: str, name: str, v) -> tuple[int, int]:

@@ -443,3 +443,21 @@ def test_presets_overrides_and_shipped_config_files():
         load_config("no-such-preset")
     helps = field_help()
     assert set(helps) == {f.name for f in dataclasses.fields(TrainConfig)} and all(helps.values())
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_bfloat16_on_a_cpu_without_native_bfloat16_warns(tmp_path, monkeypatch, caplog, fast):
+    """--dtype bfloat16 on an AVX2-only CPU runs oneDNN's emulated bfloat16 (tens of times slower): one
+    warning says so; a CPU with native bfloat16 gets none."""
+    import logging
+
+    from gsdit.dit import generate as gen
+    from gsdit.dit.tiny import save_tiny_gsdit
+
+    d = save_tiny_gsdit(tmp_path / "dit")
+    monkeypatch.setattr(gen, "cpu_bf16_fast", lambda: fast)
+    with caplog.at_level(logging.WARNING, logger="gsdit.dit.generate"):
+        pipe = gen.load_pipeline(str(d), device="cpu", dtype="bfloat16")
+    assert pipe.transformer.dtype == torch.bfloat16
+    warned = [r for r in caplog.records if "emulated" in r.getMessage()]
+    assert len(warned) == (0 if fast else 1)
