@@ -9,6 +9,8 @@ VAE's eval.json) it measures, in dB on [0, 1]:
   keeping k components, fitted on 40 training-range scenes (seeds 2,000,000 + i): the best *linear* code with
   the VAE's compression ×4×4×4 and k latent channels per block;
 - **PCA of 1×4×4 blocks** (per frame, no temporal compression) with 16 components;
+- **PCA of 2×2×2 and 2×4×4 blocks** (frames in pairs): the linear bound of a VAE trained with
+  ``temporal=2`` (2 blocks: ×2 spatial, ×2 temporal; 3 blocks: ×4 spatial);
 - **box blurs**: the k×k block mean of each frame, upsampled by repetition (3 values per k×k pixels).
 
 They say how hard the 28 dB target is on these renders: textures at nearly one pixel per cell.
@@ -42,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
     train = [render_clip(2_000_000 + i, 17, 64, 96)[1:].astype(np.float64) / 255 for i in range(40)]
     test = [render_clip(s, 17, 64, 96)[1:].astype(np.float64) / 255 for s in range(16)]
     out: dict[str, float] = {}
-    for pt, ps, ks in ((4, 4, (16, 32, 64, 96)), (1, 4, (16,))):
+    for pt, ps, ks in ((4, 4, (16, 32, 64, 96)), (1, 4, (16,)), (2, 2, (8, 12, 16)), (2, 4, (32, 48))):
         P = np.concatenate([_blocks(v, pt, ps) for v in train])
         mu = P.mean(0)
         _, _, Vt = np.linalg.svd(P - mu, full_matrices=False)

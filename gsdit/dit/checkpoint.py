@@ -43,10 +43,12 @@ class GSDiTMeta:
     guidance_encoding: str = "single"  # how each guidance frame is VAE-encoded (gsdit.dit.guidance)
     guidance_stride: int = 4  # guidance frames are 0, stride, 2·stride, … of the output video
     base_model: str | None = None  # where the base CogVideoX came from (hub id or path), for provenance
-    latent_mean: list[float] | None = (
-        None  # per-channel latent mean (gsdit.dit.latent_norm); None: scalar only
-    )
-    latent_std: list[float] | None = None  # per-channel latent std, with latent_mean
+    # per-channel latent mean and std (gsdit.dit.latent_norm); None: the scalar scaling only
+    latent_mean: list[float] | None = None
+    latent_std: list[float] | None = None
+    # the sampler settings the model card recommends; None: the command's own default
+    sampling_steps: int | None = None
+    sampling_guidance_scale: float | None = None
 
     def to_json(self) -> str:
         return json.dumps({"format": _FORMAT, "version": _VERSION, **dataclasses.asdict(self)}, indent=2)
@@ -71,6 +73,14 @@ def read_meta(path: str | Path) -> GSDiTMeta | None:
         meta = GSDiTMeta(**d)
     except TypeError as e:
         raise InputError(f"{f}: {e}") from None
+    if meta.sampling_steps is not None or meta.sampling_guidance_scale is not None:
+        from gsdit.dit.checks import check_sampling
+
+        check_sampling(
+            1 if meta.sampling_steps is None else meta.sampling_steps,
+            1.0 if meta.sampling_guidance_scale is None else meta.sampling_guidance_scale,
+            names=(f"{f}: sampling_steps", f"{f}: sampling_guidance_scale"),
+        )
     if meta.latent_mean is not None or meta.latent_std is not None:
         from gsdit.dit.latent_norm import check_channel_norm
 

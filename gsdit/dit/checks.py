@@ -137,9 +137,10 @@ def check_sampling(steps: int, guidance_scale: float, names=("--steps", "--guida
         raise InputError(f"{names[1]} must be a finite number >= 0, got {guidance_scale!r}")
 
 
-def check_generate_options(steps: int, guidance_scale: float, device, dit) -> str:
-    """All model options of ``gsdit generate`` before any rendering; returns the resolved ``dit`` source."""
-    check_sampling(steps, guidance_scale)
+def check_generate_options(steps: int | None, guidance_scale: float | None, device, dit) -> str:
+    """All model options of ``gsdit generate`` before any rendering; returns the resolved ``dit`` source.
+    ``None`` steps or guidance scale: the checkpoint's recommendation, checked when it is read."""
+    check_sampling(1 if steps is None else steps, 1.0 if guidance_scale is None else guidance_scale)
     check_device(device)
     return resolve_dit_source(dit)
 

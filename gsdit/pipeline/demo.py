@@ -44,8 +44,12 @@ class DemoOptions:
     dit: str | None = opt(
         None, f"GS-DiT for --generate: checkpoint folder or hub id (default: weights/{DEFAULT_DIT_NAME})."
     )
-    steps: int = opt(25, "Denoising steps of --generate.")
-    guidance_scale: float = opt(1.0, "CFG weight of --generate (1: no CFG, half the time).")
+    steps: int | None = opt(
+        None, "Denoising steps of --generate (default: the checkpoint's recommendation, else 25)."
+    )
+    guidance_scale: float | None = opt(
+        None, "CFG weight of --generate (default: the checkpoint's recommendation, else 1: no CFG)."
+    )
     keep_covered: bool = opt(False, "With --generate: keep the render where covered, GS-DiT in the holes.")
 
 
@@ -68,7 +72,7 @@ def _load_dit(opts: DemoOptions):
         keep_covered=opts.keep_covered,
     )
     source = check_generate_options(gen)
-    pipe, window, overlap = load_generator(gen, source)
+    gen, pipe, window, overlap = load_generator(gen, source, defaults=(25, 1.0))
     native = native_shape(dict(pipe.transformer.config), pipe.vae_scale_factor_spatial)
     return gen, source, pipe, window, overlap, native
 

@@ -73,10 +73,12 @@ def check_generate_clip(clip: Clip) -> None:
         )
 
 
-def load_generator(gen: GenerateOptions, source: str):
-    """(pipeline, window, overlap) of ``gen`` from the checked ``source`` (:func:`check_generate_options`):
-    the weights loaded with its device, dtype, offload and VAE options, the long-video windows resolved
-    against the transformer's native length."""
+def load_generator(gen: GenerateOptions, source: str, defaults: tuple[int, float] = (50, 6.0)):
+    """(options, pipeline, window, overlap) of ``gen`` from the checked ``source``
+    (:func:`check_generate_options`): the weights loaded with its device, dtype, offload and VAE options;
+    steps and guidance scale left as None filled from the checkpoint's recommendation (``gsdit.json``'s
+    ``sampling_steps`` / ``sampling_guidance_scale``), else from ``defaults``; the long-video windows
+    resolved against the transformer's native length."""
     pipe = load_pipeline(
         source,
         device=gen.device,
@@ -88,7 +90,16 @@ def load_generator(gen: GenerateOptions, source: str):
     window, overlap = resolve_long_options(
         gen.window, gen.overlap, gen.long_mode, native_window(pipe.transformer.config)
     )
-    return pipe, window, overlap
+    meta = pipe.gsdit_meta
+    steps = gen.steps if gen.steps is not None else (meta.sampling_steps or defaults[0])
+    scale = gen.guidance_scale
+    if scale is None:
+        scale = meta.sampling_guidance_scale if meta.sampling_guidance_scale is not None else defaults[1]
+    if (gen.steps, gen.guidance_scale) != (steps, scale):
+        logger.info(
+            "sampling: %d steps, CFG %g (the checkpoint's recommendation or the default)", steps, scale
+        )
+    return dataclasses.replace(gen, steps=int(steps), guidance_scale=float(scale)), pipe, window, overlap
 
 
 def generate(
@@ -106,7 +117,7 @@ def generate(
     # model, offline) fails before minutes of rendering.
     source = check_generate_options(gen)
     depth_model = default_depth_model(clip_opts, depth_opts, field_opts.field_from is FieldFrom.depth)
-    pipe, window, overlap = load_generator(gen, source)
+    gen, pipe, window, overlap = load_generator(gen, source)
     if clip_opts.size is None:  # no --size: the DiT's native size (the clip is resized and centre-cropped)
         _, H, W = dit_checks.native_shape(dict(pipe.transformer.config), pipe.vae_scale_factor_spatial)
         clip_opts = dataclasses.replace(clip_opts, size=f"{H}x{W}")

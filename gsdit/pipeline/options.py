@@ -181,10 +181,13 @@ class GenerateOptions:
     dit: str = opt(..., "GS-DiT checkpoint dir or hub id (or a CogVideoX base: widened, untrained).")
     prompt: str = opt("", "Text prompt (default: empty).")
     negative_prompt: str | None = opt(None, "Negative prompt for classifier-free guidance.")
-    steps: int = opt(50, "Denoising steps.")
-    guidance_scale: float = opt(
-        6.0,
-        "CFG weight on the text; the render conditions both branches (skipped if prompt = negative prompt).",
+    steps: int | None = opt(
+        None, "Denoising steps (default: the checkpoint's recommendation in gsdit.json, else 50)."
+    )
+    guidance_scale: float | None = opt(
+        None,
+        "CFG weight on the text; the render conditions both branches (skipped if prompt = negative prompt). "
+        "Default: the checkpoint's recommendation, else 6.",
     )
     seed: int = opt(0, "Seed (camera i uses seed + i).")
     offload: str = opt("none", "CPU offload: none, model (24 GB cards, with --vae-tiling), sequential.")

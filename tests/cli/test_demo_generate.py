@@ -52,3 +52,27 @@ def test_the_default_dit_is_the_shipped_one_unless_gsdit_weights_says_otherwise(
         assert shipped_dit() == REPO / "weights" / "gsdit-dit-cpu-small"
     monkeypatch.setenv("GSDIT_WEIGHTS", str(tmp_path))
     assert shipped_dit() == tmp_path / "gsdit-dit-cpu-small"
+
+
+def test_sampling_defaults_come_from_the_checkpoint_then_the_command(tmp_path):
+    """``--steps`` / ``--guidance-scale`` left out: gsdit.json's ``sampling_steps`` /
+    ``sampling_guidance_scale`` (what the model card recommends), else the command's own default; given,
+    they win."""
+    from gsdit.dit.checkpoint import read_meta, write_meta
+    from gsdit.dit.tiny import save_tiny_gsdit
+    from gsdit.pipeline.generate import check_generate_options, load_generator
+    from gsdit.pipeline.options import GenerateOptions
+
+    dit = save_tiny_gsdit(tmp_path / "dit")
+
+    def resolved(**kw):
+        gen = GenerateOptions(dit=str(dit), device="cpu", **kw)
+        got, *_ = load_generator(gen, check_generate_options(gen), defaults=(25, 1.0))
+        return got.steps, got.guidance_scale
+
+    assert resolved() == (25, 1.0)  # no recommendation: the caller's defaults
+    meta = read_meta(dit)
+    meta.sampling_steps, meta.sampling_guidance_scale = 1, 3.0
+    write_meta(dit, meta)
+    assert resolved() == (1, 3.0)
+    assert resolved(steps=4) == (4, 3.0) and resolved(guidance_scale=1.0) == (1, 1.0)

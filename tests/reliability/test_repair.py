@@ -118,3 +118,16 @@ def test_checkpoint_latent_norm_in_gsdit_json_checked(tmp_path, capsys, extra, n
     doc = json.loads((d / "gsdit.json").read_text())
     (d / "gsdit.json").write_text(json.dumps({**doc, **extra}))
     assert_refused([*BASE, "--dit", d, *SHAPE], tmp_path, capsys, "gsdit.json", needle)
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [({"sampling_steps": 0}, "sampling_steps"), ({"sampling_guidance_scale": -1}, "sampling")],
+)
+def test_checkpoint_sampling_recommendation_in_gsdit_json_checked(tmp_path, capsys, extra, needle):
+    """A checkpoint's recommended sampler settings (gsdit.json) that no sampler takes are refused in one line
+    naming gsdit.json (new)."""
+    d = _fake_dit(tmp_path)
+    doc = json.loads((d / "gsdit.json").read_text())
+    (d / "gsdit.json").write_text(json.dumps({**doc, **extra}))
+    assert_refused([*BASE, "--dit", d, *SHAPE], tmp_path, capsys, "gsdit.json", needle)
