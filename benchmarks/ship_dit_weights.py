@@ -7,7 +7,10 @@ The folder is the GS-DiT checkpoint layout (gsdit/dit/README.md, "Checkpoint for
 ``scaling_factor``), ``text_encoder/``, ``tokenizer/``, ``scheduler/``. ``gsdit.json``'s ``base_model``
 (a path inside the run folder) is replaced by the VAE the run was given. Beside it go the run's
 ``config.yaml`` (as ``train_config.yaml``, with the home folder as ``~`` and repository paths relative),
-``train_log.csv``, ``loss_curve.png`` and ``final_eval.json``. The copy is loaded back with
+``train_log.csv``, ``loss_curve.png`` and ``final_eval.json``. ``--sampling-steps`` /
+``--sampling-guidance-scale`` record the sampler the model card recommends in ``gsdit.json``
+(``gsdit generate`` and ``demo --generate`` use it when their ``--steps`` / ``--guidance-scale`` are left
+out). The copy is loaded back with
 :func:`gsdit.dit.generate.load_pipeline` and must stay under 50 MB.
 """
 
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import shutil
 from pathlib import Path
 
@@ -32,6 +36,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--run", type=Path, required=True)
     ap.add_argument("--name", required=True)
     ap.add_argument("--out", type=Path, default=ROOT)
+    ap.add_argument(
+        "--sampling-steps", type=int, help="denoising steps the model card recommends (gsdit.json)"
+    )
+    ap.add_argument("--sampling-guidance-scale", type=float, help="CFG weight the model card recommends")
     a = ap.parse_args(argv)
     run = a.run.expanduser()
     final = run / "final"
@@ -41,9 +49,19 @@ def main(argv: list[str] | None = None) -> None:
     if dst.exists():
         shutil.rmtree(dst)
     shutil.copytree(final, dst)
+    for f in dst.glob("*/config.json"):  # diffusers records the run folder it loaded from: meaningless here
+        doc = json.loads(f.read_text())
+        if doc.pop("_name_or_path", None) is not None:
+            f.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     meta = read_meta(dst)
-    write_meta(dst, dataclasses.replace(meta, base_model=portable_paths(cfg.get("vae_path"), ROOT.parent)))
+    meta = dataclasses.replace(meta, base_model=portable_paths(cfg.get("vae_path"), ROOT.parent))
+    if a.sampling_steps is not None or a.sampling_guidance_scale is not None:
+        meta = dataclasses.replace(
+            meta, sampling_steps=a.sampling_steps, sampling_guidance_scale=a.sampling_guidance_scale
+        )
+    write_meta(dst, meta)
+    read_meta(dst)  # the recommendation is checked as every reader checks it
     # the resolved config with this machine's folders written portably (~, relative to the repository)
     shipped_cfg = portable_paths(cfg, ROOT.parent)
     (dst / "train_config.yaml").write_text(yaml.safe_dump(shipped_cfg, sort_keys=False))

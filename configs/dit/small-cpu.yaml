@@ -11,6 +11,7 @@ tiny_head_dim: 32  # channels per head of the tiny random transformer (only when
 tiny_time_embed_dim: 128  # timestep embedding width of the tiny transformer (base_model None)
 vae_path: weights/gsdit-vae-cpu-small  # AutoencoderKLCogVideoX folder for the tiny base (base_model None); None: random
 latent_scaling: null  # VAE scaling_factor set in the tiny base; None: 1/std of data (vae_path)
+latent_norm: channel  # "scalar" (CogVideoX's scaling_factor) or "channel" (+ mean/std per channel)
 data_dir: null  # samples NAME/{video.mp4,guidance.mp4,caption.txt}; None: toy set (tiny only)
 cache_dir: null  # latent/T5 cache from prepare_dataset (made if missing); None: RUN/cache
 synthetic_samples: 8  # clips in the synthetic toy set (only when data_dir is None)

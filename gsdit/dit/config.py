@@ -153,6 +153,7 @@ PRESETS: dict[str, dict] = {
         tiny_head_dim=32,
         tiny_time_embed_dim=128,
         vae_path="weights/gsdit-vae-cpu-small",
+        latent_norm="channel",  # the small VAE's channel means are far from 0 (gsdit.dit.latent_norm)
         height=64,
         width=96,
         num_frames=17,
