@@ -1,9 +1,9 @@
 """Per-channel normalisation of the latents the transformer sees (ours; CogVideoX has one scalar).
 
 CogVideoX trains on ``scaling_factor · z``, one number chosen so the scaled latents have unit variance over
-all elements. That suits its VAE, whose channels have near-zero means. The small VAE trained here
-(``weights/gsdit-vae-cpu-small``) does not: its channels' means lie between −2.3 and +2.2 while each
-channel varies by only 0.25–0.6 around its mean, so about 85 % of the "unit variance" is constant per-channel
+all elements. One number serves only latents whose channels share a mean. The small VAE trained here
+(``weights/gsdit-vae-cpu-small``) has no such latents: its channels' means lie between −2.3 and +2.2 while
+each channel varies by only 0.23–0.6 around its mean, so 86 % of the "unit variance" is constant per-channel
 offsets. A transformer trained on such latents meets a loss that rewards getting the offsets right, and the
 noise of the diffusion schedule drowns the content (the part that varies) several times earlier than the
 schedule assumes.
