@@ -5,7 +5,8 @@
 
 Each ``STEPS:CFG`` entry runs the repair evaluation (:mod:`gsdit.eval.repair`) on the same held-out synthetic
 scenes and directions (``--videos``, ``--directions``; arcball 30°, tracks field, seed 0), so the rows differ
-only in the sampler. Per setting the full report (``OUT/runs/sS_gC.{json,md,png}``) is kept; ``OUT.json``,
+only in the sampler. Per setting the full report goes to ``OUT/runs/sS_gC.{json,md,png}`` (ignored by git,
+~2 MB each: rerun to see them); ``OUT.json``,
 ``OUT.md`` and ``OUT.png`` (PSNR and SSIM over hole and covered pixels against the steps) gather the
 "GS-DiT" and "GS-DiT, covered kept" rows beside the guidance and Telea rows, which do not depend on the
 sampler. It answers which sampler a small model should be run with: a diffusion model's one-step x₀

@@ -3,16 +3,13 @@ tiny random pipeline (labelled, pass/fail not judged)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
-from paths import REPO
+from paths import load_benchmark
 
 
 def test_dit_long_bench_writes_labelled_seam_results(tmp_path):
-    spec = importlib.util.spec_from_file_location("bench_dit_long", REPO / "benchmarks" / "dit_long.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_benchmark("dit_long")
     stem = tmp_path / "r" / "dit_long"
     assert mod.main(["--frames", "23", "--size", "32x48", "--steps", "1", "--out", str(stem)]) == 0
     doc = json.loads(stem.with_suffix(".json").read_text())

@@ -3,18 +3,14 @@ gathered into one table whose rows are the runs' own summaries."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import pytest
-from paths import REPO
+from paths import load_benchmark
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_dit_steps", REPO / "benchmarks" / "dit_steps.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("dit_steps")
 
 
 def test_dit_steps_bench_gathers_one_evaluation_per_setting(tmp_path):

@@ -3,21 +3,17 @@ tiny end-to-end run (synthetic data only, tiny random weights)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 
 import numpy as np
 import pytest
-from paths import REPO
+from paths import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_track", REPO / "benchmarks" / "track.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("track")
 
 
 TINY = dict(

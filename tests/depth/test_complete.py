@@ -3,11 +3,9 @@ error, untouched measurements, empty frames, shapes; and on the real 7-Scenes de
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
-from paths import DATA, REPO
+from paths import DATA, load_benchmark
 
 from gsdit.depth.complete import complete_depth
 from gsdit.errors import InputError
@@ -105,10 +103,7 @@ def test_input_is_not_modified():
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_depth", REPO / "benchmarks" / "depth_completion.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("depth_completion")
 
 
 def test_7scenes_completion_covers_everything_and_beats_nearest_fill(bench):

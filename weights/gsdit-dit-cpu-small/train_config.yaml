@@ -3,10 +3,13 @@ tiny_num_layers: 4
 tiny_num_heads: 4
 tiny_head_dim: 32
 tiny_time_embed_dim: 128
+tiny_patch_size: 2
+tiny_patch_size_t: null
 vae_path: weights/gsdit-vae-cpu-small
-latent_scaling: null
-data_dir: ~/.cache/gsdit/dit-small/pairs2
-cache_dir: null
+latent_scaling: 1.1783383781561338
+latent_norm: channel
+data_dir: null
+cache_dir: ~/.cache/gsdit/runs/dit-v21-big/cache
 synthetic_samples: 8
 height: 64
 width: 96
@@ -37,7 +40,7 @@ ema: true
 ema_decay: 0.995
 seed: 0
 output_dir: ~/.cache/gsdit/runs
-run_name: dit-v21-big
+run_name: dit-cn
 resume: null
 stop_after_steps: null
 checkpointing_steps: 200
