@@ -184,7 +184,15 @@ with (atomic_dir if kind == "dir" else atomic_path)(target) as tmp:
 """
 
 
-def start_writer(target: Path, kind: str = "file") -> subprocess.Popen:
+def _default_signals() -> None:  # in the child: a run started from a shell, whatever ran the tests
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
+def start_writer(target: Path, kind: str = "file", default_signals: bool = True) -> subprocess.Popen:
+    """A writer in the middle of an atomic write. ``default_signals``: SIGTERM and SIGHUP as a shell gives
+    them, even when the tests run under ``nohup`` (which makes SIGHUP ignored in every child); else the
+    dispositions this process has."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
     p = subprocess.Popen(
         [sys.executable, "-c", WRITER, str(target), kind],
@@ -192,6 +200,7 @@ def start_writer(target: Path, kind: str = "file") -> subprocess.Popen:
         stderr=subprocess.DEVNULL,
         env=env,
         text=True,
+        preexec_fn=_default_signals if default_signals else None,
     )
     assert p.stdout.readline().strip() == "ready"
     return p
@@ -210,6 +219,27 @@ def test_leftovers_sigterm_removes_the_partial(tmp_path):
         p.send_signal(sig)
         p.wait(timeout=30)
         assert partials(tmp_path) == [] and not target.exists()
+
+
+def test_leftovers_sighup_ignored_under_nohup_stays_ignored(tmp_path):
+    """A run started under ``nohup`` (SIGHUP ignored) must survive a hang-up: gsdit's handlers leave an
+    ignored signal alone, so the write goes on (clean before). The suite's SIGHUP case failed when the suite
+    itself ran under nohup, because its writer inherited the ignored SIGHUP: the writers now get a shell's
+    signals unless a case asks otherwise."""
+    target = tmp_path / "out.npz"
+    previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        p = start_writer(target, default_signals=False)  # inherits the ignored SIGHUP, as under nohup
+    finally:
+        signal.signal(signal.SIGHUP, previous)
+    try:
+        p.send_signal(signal.SIGHUP)
+        with pytest.raises(subprocess.TimeoutExpired):
+            p.wait(timeout=1.5)  # still writing
+        assert len(partials(tmp_path)) == 1
+    finally:
+        p.kill()
+        p.wait(timeout=30)
 
 
 def test_leftovers_sigkill_partial_is_swept_by_the_next_write(tmp_path):
