@@ -304,13 +304,13 @@ class GSDiTPipeline(DiffusionPipeline):
         """The per-channel latent normalisation of the checkpoint (``gsdit.json``), None: scalar only."""
         return channel_norm_of(self.gsdit_meta)
 
-    def to_model_latents(
-        self, z: torch.Tensor
-    ) -> torch.Tensor:  # scaled [B, T, C, h, w] -> the transformer's
+    def to_model_latents(self, z: torch.Tensor) -> torch.Tensor:
+        """Scaled VAE latents [B, T, C, h, w] → the transformer's (the checkpoint's latent norm, if any)."""
         norm = self.latent_norm
         return z if norm is None else norm.apply(z, dim=2)
 
-    def from_model_latents(self, z: torch.Tensor) -> torch.Tensor:  # the transformer's -> scaled latents
+    def from_model_latents(self, z: torch.Tensor) -> torch.Tensor:
+        """The transformer's latents [B, T, C, h, w] → scaled VAE latents."""
         norm = self.latent_norm
         return z if norm is None else norm.invert(z, dim=2)
 
