@@ -77,9 +77,10 @@ def read_meta(path: str | Path) -> GSDiTMeta | None:
         from gsdit.dit.checks import check_sampling
 
         check_sampling(
-            1 if meta.sampling_steps is None else meta.sampling_steps,
-            1.0 if meta.sampling_guidance_scale is None else meta.sampling_guidance_scale,
+            meta.sampling_steps,
+            meta.sampling_guidance_scale,
             names=(f"{f}: sampling_steps", f"{f}: sampling_guidance_scale"),
+            allow_none=True,
         )
     if meta.latent_mean is not None or meta.latent_std is not None:
         from gsdit.dit.latent_norm import check_channel_norm

@@ -128,10 +128,16 @@ def resolve_dit_source(source: str | os.PathLike, what: str = "--dit") -> str:
         ) from None
 
 
-def check_sampling(steps: int, guidance_scale: float, names=("--steps", "--guidance-scale")) -> None:
-    """Denoising steps a positive integer, the CFG weight a finite number >= 0 (``names`` name them)."""
-    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1:
+def check_sampling(
+    steps: int | None, guidance_scale: float | None, names=("--steps", "--guidance-scale"), allow_none=False
+) -> None:
+    """Denoising steps a positive integer, the CFG weight a finite number >= 0 (``names`` name them);
+    ``allow_none``: either may be None (not given: the checkpoint's recommendation or a default)."""
+    bad_steps = isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 1
+    if bad_steps and not (allow_none and steps is None):
         raise InputError(f"{names[0]} must be a positive number of denoising steps, got {steps!r}")
+    if allow_none and guidance_scale is None:
+        return
     ok = isinstance(guidance_scale, numbers.Real) and not isinstance(guidance_scale, bool)
     if not ok or not math.isfinite(guidance_scale) or guidance_scale < 0:
         raise InputError(f"{names[1]} must be a finite number >= 0, got {guidance_scale!r}")
@@ -140,7 +146,7 @@ def check_sampling(steps: int, guidance_scale: float, names=("--steps", "--guida
 def check_generate_options(steps: int | None, guidance_scale: float | None, device, dit) -> str:
     """All model options of ``gsdit generate`` before any rendering; returns the resolved ``dit`` source.
     ``None`` steps or guidance scale: the checkpoint's recommendation, checked when it is read."""
-    check_sampling(1 if steps is None else steps, 1.0 if guidance_scale is None else guidance_scale)
+    check_sampling(steps, guidance_scale, allow_none=True)
     check_device(device)
     return resolve_dit_source(dit)
 

@@ -9,9 +9,9 @@ window: their median is the reference, and a seam's ratio is the largest of its 
 that median. A seamless video has ratios near 1; a jump shows as a ratio well above it.
 
 CogVideoX's causal VAE decodes each latent frame into 4 frames, and the change between frames is not even
-over those 4: with the small CPU-trained GS-DiT, d_i runs 1.5, 1.2, 0.85, 0.55 × the median at every
-latent frame, inside windows as much as at seams. The *phase-matched* ratio therefore compares each seam
-pair with the inside-window pairs of the same phase, i mod ``phase`` (window starts are whole latent
+over those 4: with the first small CPU-trained GS-DiT (25 steps), d_i ran 1.5, 1.2, 0.85, 0.55 × the median
+at every latent frame, inside windows as much as at seams. The *phase-matched* ratio therefore compares each
+seam pair with the inside-window pairs of the same phase, i mod ``phase`` (window starts are whole latent
 frames, multiples of ``phase``): ``phase_ratio`` is the largest of a seam's d_i over the median of its
 phase. A window boundary that adds nothing to the VAE's own 4-frame rhythm has a phase ratio near 1.
 """

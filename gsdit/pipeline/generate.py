@@ -91,10 +91,8 @@ def load_generator(gen: GenerateOptions, source: str, defaults: tuple[int, float
         gen.window, gen.overlap, gen.long_mode, native_window(pipe.transformer.config)
     )
     meta = pipe.gsdit_meta
-    steps = gen.steps if gen.steps is not None else (meta.sampling_steps or defaults[0])
-    scale = gen.guidance_scale
-    if scale is None:
-        scale = meta.sampling_guidance_scale if meta.sampling_guidance_scale is not None else defaults[1]
+    steps = next(v for v in (gen.steps, meta.sampling_steps, defaults[0]) if v is not None)
+    scale = next(v for v in (gen.guidance_scale, meta.sampling_guidance_scale, defaults[1]) if v is not None)
     if (gen.steps, gen.guidance_scale) != (steps, scale):
         logger.info(
             "sampling: %d steps, CFG %g (the checkpoint's recommendation or the default)", steps, scale
