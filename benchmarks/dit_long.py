@@ -118,7 +118,7 @@ def run_mode(args, clip: Path, depth: Path | None, dit: Path, mode: str, out: Pa
         "max_ratio": seams["max_ratio"],
         "phase_medians": seams["phase_medians"],
         "max_phase_ratio": seams["max_phase_ratio"],
-        "single_window_ratio": single_window_ratio(seams),
+        "single_window_ratio": seams["within_max_ratio"],
         "passes": (seams["max_ratio"] is not None and seams["max_ratio"] <= BAR) if judge else None,
         "seams": [
             {
@@ -136,17 +136,6 @@ def run_mode(args, clip: Path, depth: Path | None, dit: Path, mode: str, out: Pa
             for s in seams["seams"]
         ],
     }
-
-
-def single_window_ratio(seams: dict) -> float | None:
-    """The plain seam ratio's reading where there is no seam: the largest inside-window difference over the
-    inside-window median (what the VAE's 4-frame rhythm alone gives the max-over-median measure)."""
-    d = np.asarray(seams["differences"])
-    inside = np.ones(len(d), bool)
-    for s in seams["seams"]:
-        inside[s["pairs"][0] : s["pairs"][1] + 1] = False
-    m = seams["within_median"]
-    return float(d[inside].max() / m) if inside.any() and m else None
 
 
 def write_markdown(doc: dict, path: Path) -> None:

@@ -40,8 +40,9 @@ def seam_report(frames: np.ndarray, windows: Sequence[tuple[int, int]], phase: i
     """Seam ratios of ``frames`` [N, ...] generated in ``windows`` [(start, stop), ...] (stop exclusive,
     increasing starts; windows may run past N, e.g. over padding, and are clipped to the video).
 
-    Returns a dict: ``differences`` [d_0 … d_{N−2}], ``within_median`` m and ``within_pairs`` (how many
-    pairs lie inside a window), ``seams`` (one per pair of consecutive windows: ``windows`` [k, k+1],
+    Returns a dict: ``differences`` [d_0 … d_{N−2}], ``within_median`` m, ``within_pairs`` (how many
+    pairs lie inside a window) and ``within_max_ratio`` (their largest d over m: what the plain ratio reads
+    where there is no seam), ``seams`` (one per pair of consecutive windows: ``windows`` [k, k+1],
     ``frames`` [s_{k+1}, e_k] shared, ``pairs`` [first, last], ``max_difference``, ``mean_difference``,
     ``ratio`` = max / m, ``mean_ratio``, ``phase_ratio``: module docstring) and ``max_ratio``,
     ``phase_medians`` (median inside-window difference per phase 0 … ``phase`` − 1 of the pair index, which
@@ -86,6 +87,7 @@ def seam_report(frames: np.ndarray, windows: Sequence[tuple[int, int]], phase: i
         "differences": [float(v) for v in d],
         "within_median": median,
         "within_pairs": int(len(within)),
+        "within_max_ratio": float(within.max()) / median if median else None,
         "seams": seams,
         "max_ratio": max(ratios) if ratios else None,
         "phase_medians": phase_medians,

@@ -74,6 +74,7 @@ def test_a_four_frame_rhythm_reads_as_a_seam_plainly_but_not_phase_matched():
     assert rep["phase_medians"] == pytest.approx([6.0, 4.0, 2.0, 1.0])
     assert rep["within_median"] == pytest.approx(4.0) and rep["max_ratio"] == pytest.approx(6.0 / 4.0)
     assert rep["max_phase_ratio"] == pytest.approx(1.0)
+    assert rep["within_max_ratio"] == pytest.approx(6.0 / 4.0)  # the rhythm alone, no seam
     frames[25:] += 30.0  # a jump of 30 at pair 24, inside the seam of windows 1 and 2 (pairs 19..24)
     rep = seam_report(frames, windows)
     assert rep["seams"][1]["phase_ratio"] == pytest.approx((6.0 + 30.0) / 6.0)
